@@ -1,0 +1,16 @@
+//! The follower: everything that runs on the follower robot.
+//!
+//! So far: the Go2 [`model`] (tandem's MJCF description and its parser), the fixed-size
+//! [`Quadruped`] built from it, its [`kinematics`] (feet, leg Jacobians and the paper's
+//! operational-space Jacobian J(q), Eq. 3-4) and [`dynamics`] (M(q) by CRBA, η(q, ν) and inverse
+//! dynamics by RNEA), over the [`spatial`] algebra they share.
+
+pub mod cli;
+pub mod dynamics;
+pub mod kinematics;
+pub mod model;
+mod quadruped;
+pub mod report;
+pub mod spatial;
+
+pub use quadruped::{Configuration, Matrix18, Quadruped, Vector12, Vector18};

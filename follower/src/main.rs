@@ -1,0 +1,65 @@
+//! `tandem-follower`: the follower robot's program.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tandem_follower::cli::{check_joint_limits, parse_numbers};
+use tandem_follower::model::RobotModel;
+use tandem_follower::report::ModelReport;
+use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
+
+#[derive(Parser)]
+#[command(name = "tandem-follower", version, about = "The compliant follower robot")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the model's kinematics and dynamics at one state as JSON.
+    Model(ModelArgs),
+}
+
+#[derive(Args)]
+struct ModelArgs {
+    /// The 12 joint angles [rad], FL, FR, RL, RR × hip, thigh, calf.
+    #[arg(long, value_name = "J1,…,J12", value_parser = parse_numbers::<12>, allow_hyphen_values = true)]
+    joints: [f64; 12],
+    /// Base roll, pitch, yaw [rad] (R = Rz·Ry·Rx); the base sits at the world origin.
+    #[arg(long, value_name = "R,P,Y", value_parser = parse_numbers::<3>, allow_hyphen_values = true)]
+    base_rpy: Option<[f64; 3]>,
+    /// Generalized velocity ν = [v, ω (in the base frame), 12 joint rates]; zero if absent.
+    #[arg(long, value_name = "V1,…,V18", value_parser = parse_numbers::<18>, allow_hyphen_values = true)]
+    velocities: Option<[f64; 18]>,
+    /// An MJCF robot description to use instead of the built-in Go2.
+    #[arg(long, value_name = "FILE")]
+    model: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    let Command::Model(args) = Cli::parse().command;
+    match model(&args) {
+        Ok(json) => {
+            println!("{json}");
+            ExitCode::SUCCESS
+        }
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn model(args: &ModelArgs) -> anyhow::Result<String> {
+    let quad = match &args.model {
+        None => Quadruped::go2(),
+        Some(path) => Quadruped::from_model(&RobotModel::from_file(path)?)?,
+    };
+    let joints = Vector12::from(args.joints);
+    check_joint_limits(&quad, &joints).map_err(|e| anyhow::anyhow!("--joints: {e}"))?;
+    let rpy = args.base_rpy.unwrap_or_default().into();
+    let nu = args.velocities.map(Vector18::from).unwrap_or_default();
+    let report = ModelReport::compute(&quad, &Configuration::from_rpy(rpy, joints), &nu);
+    Ok(serde_json::to_string_pretty(&report)?)
+}

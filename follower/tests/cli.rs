@@ -1,0 +1,127 @@
+//! `tandem-follower model` end to end (design.md interface 1).
+
+use serde_json::Value;
+use std::process::{Command, Output};
+use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
+use tandem_shared::robot::JOINT_NAMES;
+
+const STAND: &str = "0,0.9,-1.8,0,0.9,-1.8,0,0.9,-1.8,0,0.9,-1.8";
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tandem-follower")).args(args).output().expect("runs")
+}
+
+fn numbers(v: &Value) -> Vec<f64> {
+    match v {
+        Value::Array(items) => items.iter().flat_map(numbers).collect(),
+        Value::Number(n) => vec![n.as_f64().unwrap()],
+        other => panic!("not numeric: {other}"),
+    }
+}
+
+#[test]
+fn model_prints_interface_one() {
+    let joints = "-0.1,1.0,-1.6,0.1,0.8,-1.9,-0.05,1.1,-1.7,0.2,0.7,-1.4";
+    let velocities = "0.3,-0.2,0.1,0.5,-0.4,0.9,1,2,-3,4,-1,0.5,2,-2,1,-0.5,3,-1";
+    let out = run(&[
+        "model",
+        "--joints",
+        joints,
+        "--base-rpy",
+        "0.1,-0.2,0.3",
+        "--velocities",
+        velocities,
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+
+    let quad = Quadruped::go2();
+    let q = Vector12::from_iterator(joints.split(',').map(|s| s.parse().unwrap()));
+    let nu = Vector18::from_iterator(velocities.split(',').map(|s| s.parse().unwrap()));
+    let config = Configuration::from_rpy(nalgebra::Vector3::new(0.1, -0.2, 0.3), q);
+
+    let names: Vec<&str> =
+        json["joint_order"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    assert_eq!(names, JOINT_NAMES);
+    assert_eq!(json["velocity_convention"], "base_local_linear_angular");
+    assert!((json["total_mass"].as_f64().unwrap() - quad.total_mass()).abs() < 1e-12);
+
+    let m = numbers(&json["mass_matrix"]);
+    assert_eq!(m.len(), 18 * 18);
+    let expected_m = quad.mass_matrix(&config);
+    for r in 0..18 {
+        for c in 0..18 {
+            assert!((m[18 * r + c] - expected_m[(r, c)]).abs() < 1e-12);
+        }
+    }
+    // The joint block is the lower-right 12×12 block of the full matrix.
+    let joint_block = numbers(&json["joint_mass_matrix"]);
+    for r in 0..12 {
+        for c in 0..12 {
+            assert_eq!(joint_block[12 * r + c], m[18 * (r + 6) + c + 6]);
+        }
+    }
+    let bias = numbers(&json["bias"]);
+    let expected_bias = quad.nonlinear_effects(&config, &nu);
+    assert!(bias.iter().zip(expected_bias.iter()).all(|(a, b)| (a - b).abs() < 1e-9));
+    // Gravity torques: η(q, 0) at the given tilt, joint part.
+    let gravity = numbers(&json["joint_gravity_torques"]);
+    let expected_gravity = quad.gravity_forces(&config);
+    assert!(gravity.iter().enumerate().all(|(i, g)| (g - expected_gravity[6 + i]).abs() < 1e-9));
+
+    let feet = numbers(&json["feet_in_base"]);
+    let jacobians = numbers(&json["leg_jacobians_in_base"]);
+    let expected = quad.feet(&q);
+    for leg in 0..4 {
+        for r in 0..3 {
+            assert!((feet[3 * leg + r] - expected.positions[leg][r]).abs() < 1e-12);
+            for c in 0..3 {
+                assert!(
+                    (jacobians[9 * leg + 3 * r + c] - expected.jacobians[leg][(r, c)]).abs()
+                        < 1e-12
+                );
+            }
+        }
+    }
+    assert_eq!(numbers(&json["com_in_base"]).len(), 3);
+}
+
+#[test]
+fn velocities_default_to_zero() {
+    let out = run(&["model", "--joints", STAND]);
+    assert!(out.status.success());
+    let json: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let bias = numbers(&json["bias"]);
+    let gravity = numbers(&json["joint_gravity_torques"]);
+    assert_eq!(&bias[6..], &gravity[..]);
+}
+
+#[test]
+fn bad_arguments_exit_2_and_say_which() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["model", "--joints", "0,0.9,-1.8"], "expected 12 comma-separated numbers, got 3"),
+        (
+            &["model", "--joints", "0,0.9,-1.8,0,0.9,-1.8,0,0.9,-1.8,0,0.9,abc"],
+            "item 12 ('abc') is not a number",
+        ),
+        (&["model", "--joints", "0,0.9,-1.8,0,NaN,-1.8,0,0.9,-1.8,0,0.9,-1.8"], "item 5 is NaN"),
+        (
+            &["model", "--joints", "0,0.9,-1.8,0,0.9,-1.8,0,0.9,-0.2,0,0.9,-1.8"],
+            "RL_calf_joint = -0.2 rad is outside its range",
+        ),
+        (&["model", "--joints", STAND, "--base-rpy", "0,1"], "--base-rpy"),
+        (&["model", "--joints", STAND, "--velocities", "1,2,3"], "expected 18"),
+        (
+            &["model", "--joints", STAND, "--model", "/nonexistent/go2.xml"],
+            "cannot read model file /nonexistent/go2.xml",
+        ),
+        (&["model"], "--joints"),
+    ];
+    for (args, message) in cases {
+        let out = run(args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(message), "{args:?}: expected '{message}' in: {stderr}");
+        assert!(out.stdout.is_empty(), "{args:?} printed to stdout");
+    }
+}

@@ -1,0 +1,42 @@
+//! `tandem-leader`: the program that guides a follower.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tandem_leader::script::CommandScript;
+
+#[derive(Parser)]
+#[command(name = "tandem-leader", version, about = "Guides a tandem follower")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check a command script and print the command in force at each step.
+    Script {
+        /// The script (TOML, a list of [[step]] tables).
+        file: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let Command::Script { file } = Cli::parse().command;
+    match CommandScript::from_file(&file) {
+        Ok(script) => {
+            for step in script.steps() {
+                let c = step.command;
+                println!(
+                    "{:>8.3} s  vx {:+.3} m/s  vy {:+.3} m/s  yaw rate {:+.3} rad/s",
+                    step.at_s, c.vx, c.vy, c.yaw_rate
+                );
+            }
+            ExitCode::SUCCESS
+        }
+        Err(err) => {
+            eprintln!("error: {err}");
+            ExitCode::from(2)
+        }
+    }
+}
