@@ -41,6 +41,17 @@ fn model(c: &mut Criterion) {
             jac.solve_transpose(&(-y))
         })
     });
+    // Baseline for the block solve: the same estimate through a dense LU of the 18×18 Jᵀ.
+    c.bench_function("wrench estimator set, dense LU of J^T (baseline)", |b| {
+        b.iter(|| {
+            let config = black_box(&config);
+            let eta = quad.nonlinear_effects(config, black_box(&nu));
+            let jac = OperationalJacobian::new(&quad, config, FootPoint::Contact).matrix();
+            let mut y = -eta;
+            y.fixed_rows_mut::<12>(6).zip_apply(black_box(&tau), |y, t| *y += t);
+            jac.transpose().lu().solve(&(-y))
+        })
+    });
 }
 
 criterion_group!(benches, model);
