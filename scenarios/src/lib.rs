@@ -1,5 +1,21 @@
 //! Scenarios: simulated worlds for tandem's robots and the runner that scores them.
+//!
+//! [`sim`] is the simulator port and [`rapier_backend`] its default backend; [`scenario`] reads
+//! scenario files; the runner drives robots through [`controller`]s, [`sensors`], the
+//! [`latency`] model, scripted [`forces`] and a [`hand`], scores them with [`metrics`] against
+//! [`criterion`]s, and writes summaries, MCAP logs and [`plots`].
 
+pub mod catalog;
+pub mod controller;
 pub mod criterion;
+pub mod forces;
+pub mod hand;
+pub mod latency;
+pub mod metrics;
+pub mod plots;
+pub mod random;
 pub mod rapier_backend;
+pub mod runner;
+pub mod scenario;
+pub mod sensors;
 pub mod sim;

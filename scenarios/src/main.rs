@@ -1,12 +1,126 @@
-//! `tandem-scenarios`: runs simulated scenarios (the runner arrives with the simulator issue).
+//! `tandem-scenarios`: runs simulated scenarios (design.md interface 2).
 
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
 use std::process::ExitCode;
+use tandem_scenarios::catalog;
+use tandem_scenarios::runner::{self, Backend, RunOptions};
+use tandem_scenarios::scenario::Scenario;
+
+#[derive(Parser)]
+#[command(name = "tandem-scenarios", version, about = "Simulated tandem carrying trials")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum BackendArg {
+    Rapier,
+    Mujoco,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one scenario; exit 0 passed, 1 a criterion failed or a robot fell, 2 bad input,
+    /// 3 the simulator or a controller failed.
+    Run {
+        /// The scenario file (TOML).
+        file: PathBuf,
+        /// Output folder for summary.json, run.mcap and plots.
+        #[arg(long)]
+        out: PathBuf,
+        /// Physics backend.
+        #[arg(long, value_enum, default_value = "rapier")]
+        backend: BackendArg,
+        /// Random seed (default: the scenario's).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Check a scenario file without running it.
+    Validate {
+        /// The scenario file (TOML).
+        file: PathBuf,
+    },
+    /// List the shipped scenarios.
+    List {
+        /// Folder to list (default: the shipped `scenarios/cases`).
+        #[arg(long)]
+        dir: Option<PathBuf>,
+    },
+}
 
 fn main() -> ExitCode {
-    eprintln!(
-        "tandem-scenarios {}: the scenario runner (run, validate, list) is not built yet; \
-         see the README for what works today",
-        env!("CARGO_PKG_VERSION")
-    );
-    ExitCode::from(2)
+    match Cli::parse().command {
+        Command::Run { file, out, backend, seed } => {
+            let scenario =
+                match Scenario::from_file(&file).and_then(|s| runner::world_spec(&s).map(|_| s)) {
+                    Ok(s) => s,
+                    Err(e) => return fail(2, &e),
+                };
+            let backend = match backend {
+                BackendArg::Rapier => Backend::Rapier,
+                BackendArg::Mujoco => Backend::Mujoco,
+            };
+            let options = RunOptions { backend, seed, out_dir: out, progress: true };
+            match runner::run(&scenario, &options) {
+                Ok(summary) => {
+                    println!(
+                        "{}: {} ({} s simulated, {:.1}× real time)",
+                        summary.scenario,
+                        if summary.passed { "passed" } else { "FAILED" },
+                        summary.sim_time_s,
+                        summary.real_time_factor
+                    );
+                    for c in &summary.criteria {
+                        let value = c.value.map_or("null".to_string(), |v| format!("{v:.6}"));
+                        println!(
+                            "  {} {} {} {} = {value}",
+                            if c.ok { "ok  " } else { "FAIL" },
+                            c.metric,
+                            c.op,
+                            c.threshold
+                        );
+                    }
+                    if summary.fell {
+                        println!("  a robot fell");
+                    }
+                    ExitCode::from(if summary.passed { 0 } else { 1 })
+                }
+                Err(e) => fail(e.exit_code(), &e),
+            }
+        }
+        Command::Validate { file } => {
+            match Scenario::from_file(&file).and_then(|s| runner::world_spec(&s).map(|_| s)) {
+                Ok(s) => {
+                    println!(
+                        "{}: valid ({} robot(s), {} s, {} criteria)",
+                        file.display(),
+                        s.robots.len(),
+                        s.duration_s,
+                        s.criteria.len()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(2, &e),
+            }
+        }
+        Command::List { dir } => {
+            let dir = dir.unwrap_or_else(catalog::cases_dir);
+            match catalog::list(&dir) {
+                Ok(entries) => {
+                    for (path, description) in entries {
+                        println!("{:<40} {description}", path.display());
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(2, &e),
+            }
+        }
+    }
+}
+
+fn fail(code: u8, error: &dyn std::fmt::Display) -> ExitCode {
+    eprintln!("error: {error}");
+    ExitCode::from(code)
 }

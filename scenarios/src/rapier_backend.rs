@@ -97,7 +97,7 @@ pub struct RapierSim {
     robots: Vec<RobotHandles>,
     rod: Option<RodHandles>,
     pending_forces: Vec<(BodyRef, Vector3<f64>, Vector3<f64>)>,
-    time: f64,
+    steps: u64,
 }
 
 /// Colliders that only LiDAR rays see (the rod): member of a group nothing collides with.
@@ -145,7 +145,7 @@ impl RapierSim {
             robots: Vec::new(),
             rod: None,
             pending_forces: Vec::new(),
-            time: 0.0,
+            steps: 0,
         };
         for robot in &spec.robots {
             let handles = sim.add_robot(robot, spec.friction)?;
@@ -269,9 +269,7 @@ impl RapierSim {
                 )?;
             let multibody = self.multibody_mut(trunk);
             let dof = multibody.link(link_id).expect("link exists").assembly_id();
-            multibody.damping_mut()[dof] = joint.damping;
-            multibody.armature_mut()[dof] = joint.armature;
-            multibody.frictions_mut()[dof] = joint.friction_loss;
+            set_joint_dynamics(multibody, dof, joint.armature, joint.damping, joint.friction_loss);
             displacement[dof] = spec.initial.joints[hinges.len()];
             hinges.push(Hinge {
                 parent: links[*parent],
@@ -420,6 +418,20 @@ impl RapierSim {
     }
 }
 
+/// MuJoCo's joint dynamics on one multibody degree of freedom: armature (reflected rotor
+/// inertia on M's diagonal), viscous damping and dry friction (friction loss).
+fn set_joint_dynamics(
+    multibody: &mut Multibody,
+    dof: usize,
+    armature: f64,
+    damping: f64,
+    friction_loss: f64,
+) {
+    multibody.armature_mut()[dof] = armature;
+    multibody.damping_mut()[dof] = damping;
+    multibody.frictions_mut()[dof] = friction_loss;
+}
+
 fn matrix_to_glam(m: &Matrix3<f64>) -> rapier3d_f64::math::Matrix {
     rapier3d_f64::math::Matrix::from_cols(
         Vector::new(m[(0, 0)], m[(1, 0)], m[(2, 0)]),
@@ -452,7 +464,7 @@ impl Simulator for RapierSim {
     }
 
     fn time(&self) -> f64 {
-        self.time
+        self.steps as f64 * self.params.dt
     }
 
     fn robot_count(&self) -> usize {
@@ -622,17 +634,188 @@ impl Simulator for RapierSim {
             &(),
             &(),
         );
-        self.time += self.params.dt;
+        self.steps += 1;
         for (i, robot) in self.robots.iter().enumerate() {
             let state = self.multibody(robot.trunk).generalized_velocity();
             let pose = self.multibody(robot.trunk).root().local_to_world();
             if !pose.is_finite() || state.iter().any(|v| !v.is_finite()) {
                 return Err(SimError::Diverged {
-                    time: self.time,
+                    time: self.time(),
                     what: format!("robot {i}'s state"),
                 });
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod pendulum {
+    //! Rapier's armature, damping and friction loss on a single pendulum, against the closed forms
+    //! MuJoCo implements (joint inertia J = I_pivot + armature; damping torque −b q̇; dry
+    //! friction that holds the joint until the torque exceeds the friction loss).
+
+    use super::*;
+
+    const MASS: f64 = 1.5;
+    const LENGTH: f64 = 0.3;
+    const INERTIA_COM: f64 = 0.002;
+    const DT: f64 = 0.001;
+
+    struct Pendulum {
+        sim: RapierSim,
+        link: RigidBodyHandle,
+        dof: usize,
+    }
+
+    /// A rod of mass m hanging l below a fixed hinge about y.
+    fn pendulum(gravity: f64, armature: f64, damping: f64, friction: f64) -> Pendulum {
+        let mut sim = RapierSim::new(&WorldSpec {
+            dt: DT,
+            solver_iterations: 1,
+            friction: 0.8,
+            gravity,
+            robots: vec![],
+            boxes: vec![],
+            rod: None,
+        })
+        .unwrap();
+        let base = sim
+            .bodies
+            .insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, 2.0)).build());
+        let link = sim.bodies.insert(
+            RigidBodyBuilder::dynamic()
+                .translation(Vector::new(0.0, 0.0, 2.0))
+                .additional_mass_properties(MassProperties::new(
+                    Vector::new(0.0, 0.0, -LENGTH),
+                    MASS,
+                    Vector::new(INERTIA_COM, INERTIA_COM, INERTIA_COM),
+                ))
+                .can_sleep(false)
+                .build(),
+        );
+        sim.multibody_joints
+            .insert(base, link, RevoluteJointBuilder::new(Vector::Y), true)
+            .unwrap();
+        let l = *sim.multibody_joints.rigid_body_link(link).unwrap();
+        let mb = sim.multibody_joints.get_multibody_mut(l.multibody).unwrap();
+        // The fixed root has no degrees of freedom once forward kinematics has seen it.
+        mb.forward_kinematics(&sim.bodies, true);
+        mb.damping_mut().fill(0.0);
+        let dof = mb.link(l.id).unwrap().assembly_id();
+        set_joint_dynamics(mb, dof, armature, damping, friction);
+        Pendulum { sim, link, dof }
+    }
+
+    impl Pendulum {
+        fn multibody(&mut self) -> &mut Multibody {
+            let l = *self.sim.multibody_joints.rigid_body_link(self.link).unwrap();
+            self.sim.multibody_joints.get_multibody_mut(l.multibody).unwrap()
+        }
+        fn set(&mut self, angle: f64, rate: f64) {
+            let dof = self.dof;
+            let mut displacement = vec![0.0; self.multibody().ndofs()];
+            displacement[dof] = angle;
+            self.multibody().apply_displacements(&displacement);
+            let l = *self.sim.multibody_joints.rigid_body_link(self.link).unwrap();
+            let mb = self.sim.multibody_joints.get_multibody_mut(l.multibody).unwrap();
+            mb.forward_kinematics(&self.sim.bodies, true);
+            mb.update_rigid_bodies(&mut self.sim.bodies, true);
+            mb.generalized_velocity_mut()[dof] = rate;
+        }
+        fn angle(&mut self) -> f64 {
+            let l = *self.sim.multibody_joints.rigid_body_link(self.link).unwrap();
+            self.multibody().link(l.id).unwrap().joint().coords()[3]
+        }
+        fn rate(&mut self) -> f64 {
+            let dof = self.dof;
+            self.multibody().generalized_velocity()[dof]
+        }
+        fn step(&mut self, torque: f64) {
+            let rb = &mut self.sim.bodies[self.link];
+            rb.reset_torques(false);
+            rb.add_torque(Vector::Y * torque, false);
+            self.sim.step().unwrap();
+        }
+    }
+
+    fn pivot_inertia() -> f64 {
+        INERTIA_COM + MASS * LENGTH * LENGTH
+    }
+
+    /// Period of small oscillations from upward zero crossings of the angle.
+    fn period(armature: f64) -> f64 {
+        let mut p = pendulum(9.81, armature, 0.0, 0.0);
+        p.set(0.05, 0.0);
+        let mut crossings = Vec::new();
+        let mut previous = p.angle();
+        for k in 0..6000 {
+            p.step(0.0);
+            let angle = p.angle();
+            if previous < 0.0 && angle >= 0.0 {
+                crossings.push(k as f64 * DT + DT * previous / (previous - angle));
+            }
+            previous = angle;
+        }
+        (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64
+    }
+
+    #[test]
+    fn armature_adds_to_the_joint_inertia() {
+        for armature in [0.0, 0.01, 0.05] {
+            let expected = 2.0
+                * std::f64::consts::PI
+                * ((pivot_inertia() + armature) / (MASS * 9.81 * LENGTH)).sqrt();
+            let measured = period(armature);
+            assert!(
+                (measured - expected).abs() < 0.005 * expected,
+                "armature {armature}: {measured} vs {expected}"
+            );
+        }
+    }
+
+    #[test]
+    fn damping_decays_the_rate_exponentially() {
+        let (armature, damping) = (0.01, 0.05);
+        let inertia = pivot_inertia() + armature;
+        let mut p = pendulum(0.0, armature, damping, 0.0);
+        p.set(0.0, 3.0);
+        for _ in 0..1000 {
+            p.step(0.0);
+        }
+        let expected = 3.0 * (-damping / inertia * 1.0).exp();
+        let rate = p.rate();
+        assert!((rate - expected).abs() < 0.01 * expected, "{rate} vs {expected}");
+    }
+
+    #[test]
+    fn friction_loss_brakes_at_a_constant_torque_and_holds() {
+        let (armature, friction) = (0.01, 0.2);
+        let inertia = pivot_inertia() + armature;
+        let mut p = pendulum(0.0, armature, 0.0, friction);
+        p.set(0.0, 2.0);
+        for _ in 0..500 {
+            p.step(0.0);
+        }
+        // Coulomb friction: q̇ = q̇0 − (f / J) t until it stops.
+        let expected = 2.0 - friction / inertia * 0.5;
+        let rate = p.rate();
+        assert!((rate - expected).abs() < 0.02 * 2.0, "{rate} vs {expected}");
+        for _ in 0..2000 {
+            p.step(0.0);
+        }
+        assert!(p.rate().abs() < 1e-6, "it stops and stays: {}", p.rate());
+        // From rest, a torque below the friction loss does not move it; one above accelerates
+        // it at (τ − f) / J.
+        let start = p.angle();
+        for _ in 0..500 {
+            p.step(0.8 * friction);
+        }
+        assert!((p.angle() - start).abs() < 1e-6, "held by friction: {}", p.angle() - start);
+        for _ in 0..500 {
+            p.step(2.0 * friction);
+        }
+        let expected = friction / inertia * 0.5;
+        assert!((p.rate() - expected).abs() < 0.03 * expected, "{} vs {expected}", p.rate());
     }
 }

@@ -1,9 +1,14 @@
 //! The contract between tandem processes.
 //!
 //! Everything two tandem programs must agree on lives here and nowhere else: how legs and joints
-//! are named and ordered ([`robot`]), the leader's velocity command ([`command`]), and, as the project grows, the message types and their CDR
-//! codec, key expressions, the clock, the MCAP recorder and the Zenoh transport. This crate
-//! depends on nothing else in the workspace.
+//! are named and ordered ([`robot`]), the leader's velocity command ([`command`]), the wire
+//! format, which is ROS 2 CDR ([`cdr`]), the message types in it, laid out as ROS 2 Humble
+//! defines them plus tandem's own `tandem_msgs` ([`msg`]), and the MCAP recorder that stores
+//! them as rosbag2 would ([`recorder`]). Still to come: key expressions, the clock and the Zenoh
+//! transport. This crate depends on nothing else in the workspace.
 
+pub mod cdr;
 pub mod command;
+pub mod msg;
+pub mod recorder;
 pub mod robot;

@@ -1,0 +1,107 @@
+//! Controllers the runner can put on a simulated robot, behind the robot port: each reads what
+//! the robot's sensors report and writes joint commands. The compliant follower arrives in its
+//! own issue; until then a joint PD stand (the Go2 SDK's stand example, as motor-side PD) makes
+//! everything testable.
+
+use crate::scenario::{ControllerSpec, JointsSpec};
+use tandem_follower::model::RobotModel;
+use tandem_shared::command::JointCommand;
+
+/// What a controller sees of its robot at one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointReadings {
+    /// Joint angles [rad].
+    pub position: [f64; 12],
+    /// Joint rates [rad/s].
+    pub velocity: [f64; 12],
+    /// Motor torques applied [N·m].
+    pub torque: [f64; 12],
+}
+
+/// A controller behind the robot port.
+pub trait Controller {
+    /// Ticks per second.
+    fn rate_hz(&self) -> f64;
+    /// One tick at time `t`: reads `joints`, writes `command`.
+    fn tick(&mut self, t: f64, joints: &JointReadings, command: &mut JointCommand);
+}
+
+/// Joint PD towards a pose, executed by the motors; blends from the first reading to the
+/// target over `ramp_s`.
+#[derive(Debug, Clone)]
+pub struct PdStand {
+    target: [f64; 12],
+    kp: f64,
+    kd: f64,
+    rate_hz: f64,
+    ramp_s: f64,
+    start: Option<(f64, [f64; 12])>,
+}
+
+impl PdStand {
+    /// A PD stand towards `target`.
+    pub fn new(target: [f64; 12], kp: f64, kd: f64, rate_hz: f64, ramp_s: f64) -> Self {
+        Self { target, kp, kd, rate_hz, ramp_s, start: None }
+    }
+}
+
+impl Controller for PdStand {
+    fn rate_hz(&self) -> f64 {
+        self.rate_hz
+    }
+
+    fn tick(&mut self, t: f64, joints: &JointReadings, command: &mut JointCommand) {
+        let (t0, q0) = *self.start.get_or_insert((t, joints.position));
+        let blend = if self.ramp_s > 0.0 { ((t - t0) / self.ramp_s).clamp(0.0, 1.0) } else { 1.0 };
+        for i in 0..12 {
+            command.position[i] = q0[i] + (self.target[i] - q0[i]) * blend;
+            command.velocity[i] = 0.0;
+            command.effort[i] = 0.0;
+            command.kp[i] = self.kp;
+            command.kd[i] = self.kd;
+        }
+    }
+}
+
+/// No commands: the motors stay off.
+#[derive(Debug, Clone)]
+pub struct Passive;
+
+impl Controller for Passive {
+    fn rate_hz(&self) -> f64 {
+        100.0
+    }
+
+    fn tick(&mut self, _t: f64, _joints: &JointReadings, command: &mut JointCommand) {
+        *command = JointCommand::OFF;
+    }
+}
+
+/// Joint angles from a spec: a keyframe of the model (its joint part) or 12 numbers.
+pub fn resolve_joints(spec: &JointsSpec, model: &RobotModel) -> Result<[f64; 12], String> {
+    match spec {
+        JointsSpec::Angles(a) => Ok(*a),
+        JointsSpec::Keyframe(name) => {
+            let key = model
+                .keyframe(name)
+                .ok_or_else(|| format!("the model has no keyframe '{name}'"))?;
+            key.qpos[7..]
+                .try_into()
+                .map_err(|_| format!("keyframe '{name}' does not hold 12 joint angles"))
+        }
+    }
+}
+
+/// Builds the controller a scenario names for a robot.
+pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Box<dyn Controller>, String> {
+    Ok(match spec {
+        ControllerSpec::PdStand { target, kp, kd, rate_hz, ramp_s } => {
+            let target = resolve_joints(
+                target.as_ref().unwrap_or(&JointsSpec::Keyframe("stand".into())),
+                model,
+            )?;
+            Box::new(PdStand::new(target, *kp, *kd, *rate_hz, *ramp_s))
+        }
+        ControllerSpec::Passive => Box::new(Passive),
+    })
+}

@@ -1,0 +1,774 @@
+//! The scenario runner: builds the world a scenario describes, drives each robot's controller
+//! through the robot port (joint readings in, joint commands out, with the paper's rate limits
+//! and latency), applies scripted forces and the hand, and writes `summary.json`, `run.mcap`
+//! and plots (design.md interface 2).
+
+use crate::controller::{self, Controller, JointReadings};
+use crate::latency::LatencyLine;
+use crate::metrics::{Metrics, Stats};
+use crate::plots::{self, Series};
+use crate::random::Rng;
+use crate::rapier_backend::RapierSim;
+use crate::scenario::{Hand, JointsSpec, RodEnd as ScenarioRodEnd, Scenario, ScenarioError};
+use crate::sensors::{Gate, ImuSensor, LidarSensor};
+use crate::sim::{
+    BodyRef, PayloadSpec, RobotSpec, RodEnd, RodSpec, SimError, Simulator, WorldSpec, yaw_rotation,
+};
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+use tandem_follower::model::RobotModel;
+use tandem_follower::{Configuration, Vector12};
+use tandem_shared::command::JointCommand;
+use tandem_shared::msg::builtin_interfaces::Time;
+use tandem_shared::msg::geometry_msgs::{self as geo, PoseWithCovariance, TwistWithCovariance};
+use tandem_shared::msg::nav_msgs::Odometry;
+use tandem_shared::msg::sensor_msgs::{Imu, JointState, PointCloud2};
+use tandem_shared::msg::std_msgs::Header;
+use tandem_shared::msg::tandem_msgs::{self, Scalars};
+use tandem_shared::recorder::{Channel, McapRecorder, RecorderError};
+use tandem_shared::robot::JOINT_NAMES;
+
+/// Which physics backend runs the scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    /// rapier3d (default, pure Rust).
+    Rapier,
+    /// MuJoCo (optional, behind the `mujoco` feature).
+    Mujoco,
+}
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The backend.
+    pub backend: Backend,
+    /// Overrides the scenario's seed.
+    pub seed: Option<u64>,
+    /// Output folder (created if missing).
+    pub out_dir: PathBuf,
+    /// Print a progress line to stderr for long runs.
+    pub progress: bool,
+}
+
+/// Why a run could not complete.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Bad input: the scenario or something it names (exit 2).
+    #[error(transparent)]
+    Input(#[from] ScenarioError),
+    /// The simulator failed (exit 3).
+    #[error(transparent)]
+    Simulator(#[from] SimError),
+    /// A controller produced an unusable command (exit 3).
+    #[error("controller of robot '{robot}' failed at t = {time:.3} s: {problem}")]
+    Controller {
+        /// Robot name.
+        robot: String,
+        /// Simulated time.
+        time: f64,
+        /// What happened.
+        problem: String,
+    },
+    /// The outputs could not be written (exit 3).
+    #[error("cannot write outputs: {0}")]
+    Output(String),
+}
+
+impl RunError {
+    /// The process exit code design.md assigns.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            RunError::Input(_) => 2,
+            _ => 3,
+        }
+    }
+}
+
+impl From<RecorderError> for RunError {
+    fn from(e: RecorderError) -> Self {
+        RunError::Output(e.to_string())
+    }
+}
+
+/// One pass criterion with its outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct CriterionResult {
+    /// Metric name.
+    pub metric: String,
+    /// `<`, `<=`, `>` or `>=`.
+    pub op: &'static str,
+    /// Threshold.
+    pub threshold: f64,
+    /// The metric's value (null when missing or not finite).
+    pub value: Option<f64>,
+    /// Whether it holds.
+    pub ok: bool,
+}
+
+/// Versions of what produced a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Versions {
+    /// tandem's commit.
+    pub tandem: String,
+    /// The backend library.
+    pub backend: String,
+}
+
+/// `summary.json` (design.md interface 2).
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// The scenario file's stem.
+    pub scenario: String,
+    /// The scenario file as given.
+    pub scenario_file: String,
+    /// `rapier` or `mujoco`.
+    pub backend: String,
+    /// Seed used.
+    pub seed: u64,
+    /// Physics time step [s].
+    pub dt_s: f64,
+    /// Versions.
+    pub versions: Versions,
+    /// Simulated time [s].
+    pub sim_time_s: f64,
+    /// Wall-clock time [s].
+    pub wall_time_s: f64,
+    /// Simulated seconds per wall second.
+    pub real_time_factor: f64,
+    /// Whether any robot fell.
+    pub fell: bool,
+    /// Whether every criterion holds and no robot fell (unless a fall was expected).
+    pub passed: bool,
+    /// Metric values by name (null when not finite).
+    pub metrics: std::collections::BTreeMap<String, Option<f64>>,
+    /// The criteria and their outcomes.
+    pub criteria: Vec<CriterionResult>,
+    /// FNV-1a 64 digest of `run.mcap`: equal for equal seeds.
+    pub digest: String,
+}
+
+/// Design.md's fall rule: trunk origin below 0.15 m, |roll| or |pitch| above 1 rad, or a body
+/// other than a foot on the ground.
+pub fn has_fallen(config: &Configuration, non_foot_contact: bool) -> bool {
+    let (roll, pitch, _) = config.orientation.euler_angles();
+    config.position.z < 0.15 || roll.abs() > 1.0 || pitch.abs() > 1.0 || non_foot_contact
+}
+
+struct Channels {
+    joints: Channel<JointState>,
+    command: Channel<tandem_msgs::JointCommand>,
+    imu: Channel<Imu>,
+    lidar: Option<Channel<PointCloud2>>,
+    odometry: Channel<Odometry>,
+    contacts: Channel<tandem_msgs::FootContacts>,
+    wrench: Channel<geo::WrenchStamped>,
+}
+
+struct RobotRun {
+    name: String,
+    prefix: String,
+    controller: Box<dyn Controller>,
+    control_gate: Gate,
+    command: JointCommand,
+    latency: Option<LatencyLine<JointCommand>>,
+    readings: JointReadings,
+    applied_torques: Vector12,
+    imu: ImuSensor,
+    lidar: Option<(LidarSensor, Gate)>,
+    noise_rng: Rng,
+    channels: Channels,
+    external_force: Vector3<f64>,
+    external_torque: Vector3<f64>,
+    height: Stats,
+    tilt: Stats,
+    speed: Stats,
+    lateral_speed: Stats,
+    foot_force: Stats,
+    fell_at: Option<f64>,
+    plot_height: Vec<(f64, f64)>,
+    plot_vx: Vec<(f64, f64)>,
+    plot_vy: Vec<(f64, f64)>,
+    plot_force: [Vec<(f64, f64)>; 3],
+    plot_feet: Vec<(f64, f64)>,
+}
+
+fn stamp(t: f64) -> Header {
+    Header::new(Time::from_nanos((t * 1e9).round() as i64), "")
+}
+
+fn frame(t: f64, id: &str) -> Header {
+    Header::new(Time::from_nanos((t * 1e9).round() as i64), id)
+}
+
+fn vec3(v: &Vector3<f64>) -> geo::Vector3 {
+    geo::Vector3 { x: v.x, y: v.y, z: v.z }
+}
+
+fn quat(q: &nalgebra::UnitQuaternion<f64>) -> geo::Quaternion {
+    geo::Quaternion { x: q.i, y: q.j, z: q.k, w: q.w }
+}
+
+fn nanos(t: f64) -> u64 {
+    (t * 1e9).round() as u64
+}
+
+/// Builds the world a scenario describes.
+pub fn world_spec(scenario: &Scenario) -> Result<WorldSpec, ScenarioError> {
+    let invalid = |key: String, problem: String| ScenarioError::Invalid {
+        path: scenario.file.display().to_string(),
+        key,
+        problem,
+    };
+    let mut robots = Vec::with_capacity(scenario.robots.len());
+    for (i, r) in scenario.robots.iter().enumerate() {
+        let model = if r.model == "go2" {
+            RobotModel::go2()
+        } else {
+            RobotModel::from_file(&scenario.resolve(&r.model))
+                .map_err(|e| invalid(format!("robot[{i}].model"), e.to_string()))?
+        };
+        tandem_follower::Quadruped::from_model(&model)
+            .map_err(|e| invalid(format!("robot[{i}].model"), e.to_string()))?;
+        let joints = controller::resolve_joints(
+            r.joints.as_ref().unwrap_or(&JointsSpec::Keyframe("stand".into())),
+            &model,
+        )
+        .map_err(|e| invalid(format!("robot[{i}].joints"), e))?;
+        controller::build(&r.controller, &model)
+            .map_err(|e| invalid(format!("robot[{i}].controller"), e))?;
+        let initial = Configuration {
+            position: Vector3::from(r.position_m),
+            orientation: yaw_rotation(r.yaw_rad),
+            joints: Vector12::from(joints),
+        };
+        let payloads = r
+            .payloads
+            .iter()
+            .map(|p| PayloadSpec {
+                mass: p.mass_kg,
+                position: Vector3::from(p.position_m),
+                half_extents: Vector3::from(p.half_extents_m),
+            })
+            .collect();
+        robots.push(RobotSpec { name: r.name.clone(), model: Arc::new(model), initial, payloads });
+    }
+    let rod = scenario.rod.as_ref().map(|rod| RodSpec {
+        robot: scenario.robot_index(&rod.robot).expect("validated"),
+        mount: Vector3::from(rod.mount_m),
+        direction: Vector3::from(rod.direction),
+        length: rod.length_m,
+        radius: rod.radius_m,
+        mass: rod.mass_kg,
+        end: match rod.end_kind() {
+            ScenarioRodEnd::Hand => RodEnd::Hand,
+            ScenarioRodEnd::Robot(name) => RodEnd::Robot {
+                robot: scenario.robot_index(name).expect("validated"),
+                mount: Vector3::from(rod.end_mount_m.expect("validated")),
+            },
+        },
+    });
+    Ok(WorldSpec {
+        dt: scenario.physics.dt_s,
+        solver_iterations: scenario.physics.solver_iterations,
+        friction: scenario.physics.friction,
+        gravity: scenario.physics.gravity_mps2,
+        robots,
+        boxes: scenario
+            .boxes
+            .iter()
+            .map(|b| crate::sim::BoxSpec {
+                position: Vector3::from(b.position_m),
+                yaw: b.yaw_rad,
+                half_extents: Vector3::from(b.half_extents_m),
+            })
+            .collect(),
+        rod,
+    })
+}
+
+/// Builds the backend.
+pub fn build_simulator(
+    backend: Backend,
+    world: &WorldSpec,
+) -> Result<Box<dyn Simulator>, RunError> {
+    match backend {
+        Backend::Rapier => Ok(Box::new(RapierSim::new(world)?)),
+        Backend::Mujoco => Err(RunError::Simulator(SimError::Build(
+            "the MuJoCo backend is not built into this binary (build with --features mujoco)"
+                .into(),
+        ))),
+    }
+}
+
+fn site(model: &RobotModel, name: &str) -> Isometry3<f64> {
+    model
+        .site(name)
+        .filter(|(body, _)| *body == 0)
+        .map(|(_, s)| Isometry3::from_parts(Translation3::from(s.position), s.orientation))
+        .unwrap_or_else(Isometry3::identity)
+}
+
+/// Runs a scenario and writes its outputs.
+pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunError> {
+    let wall = Instant::now();
+    let seed = options.seed.unwrap_or(scenario.seed);
+    let world = world_spec(scenario)?;
+    let mut sim = build_simulator(options.backend, &world)?;
+    std::fs::create_dir_all(&options.out_dir)
+        .map_err(|e| RunError::Output(format!("{}: {e}", options.out_dir.display())))?;
+    let mcap_path = options.out_dir.join("run.mcap");
+    let partial = options.out_dir.join("run.mcap.partial");
+    let mut log = McapRecorder::create(&partial)?;
+    let dt = world.dt;
+    let multi = world.robots.len() > 1;
+    let mut robots = Vec::with_capacity(world.robots.len());
+    for (i, spec) in world.robots.iter().enumerate() {
+        let scenario_robot = &scenario.robots[i];
+        let topic = |t: &str| format!("/{}/{t}", spec.name);
+        let truth = |t: &str| format!("/sim/{}/{t}", spec.name);
+        let controller =
+            controller::build(&scenario_robot.controller, &spec.model).expect("validated");
+        let lidar =
+            scenario.sensors.lidar.as_ref().map(|l| {
+                (LidarSensor::new(site(&spec.model, "lidar"), l), Gate::new(l.rate_hz, dt))
+            });
+        let channels = Channels {
+            joints: log.channel(&topic("joint_states"))?,
+            command: log.channel(&topic("joint_command"))?,
+            imu: log.channel(&topic("imu"))?,
+            lidar: if lidar.is_some() { Some(log.channel(&topic("lidar"))?) } else { None },
+            odometry: log.channel(&truth("odometry"))?,
+            contacts: log.channel(&truth("foot_contacts"))?,
+            wrench: log.channel(&truth("external_wrench"))?,
+        };
+        robots.push(RobotRun {
+            name: spec.name.clone(),
+            prefix: if multi { format!("{}.", spec.name) } else { String::new() },
+            control_gate: Gate::new(controller.rate_hz(), dt),
+            controller,
+            command: JointCommand::OFF,
+            latency: scenario
+                .latency
+                .as_ref()
+                .map(|l| LatencyLine::new(l, dt, Rng::new(seed, 100 + i as u64))),
+            readings: JointReadings::default(),
+            applied_torques: Vector12::zeros(),
+            imu: ImuSensor::new(site(&spec.model, "imu"), world.gravity),
+            lidar,
+            noise_rng: Rng::new(seed, 200 + i as u64),
+            channels,
+            external_force: Vector3::zeros(),
+            external_torque: Vector3::zeros(),
+            height: Stats::default(),
+            tilt: Stats::default(),
+            speed: Stats::default(),
+            lateral_speed: Stats::default(),
+            foot_force: Stats::default(),
+            fell_at: None,
+            plot_height: Vec::new(),
+            plot_vx: Vec::new(),
+            plot_vy: Vec::new(),
+            plot_force: [Vec::new(), Vec::new(), Vec::new()],
+            plot_feet: Vec::new(),
+        });
+    }
+    let rod_channel: Option<Channel<Scalars>> =
+        if world.rod.is_some() { Some(log.channel("/sim/rod")?) } else { None };
+    let hand: Option<&Hand> =
+        scenario.hand.as_ref().filter(|_| matches!(world.rod.map(|r| r.end), Some(RodEnd::Hand)));
+    let hand_start = sim.rod_ends().map(|(_, end)| end);
+    let rod_weight = world.rod.map_or(0.0, |r| r.mass * world.gravity);
+    let force_targets: Vec<BodyRef> = scenario
+        .forces
+        .iter()
+        .map(|f| {
+            if f.body == "rod" {
+                BodyRef::Rod
+            } else {
+                BodyRef::Trunk(scenario.robot_index(&f.body).expect("validated"))
+            }
+        })
+        .collect();
+
+    let joint_gate = Gate::new(scenario.sensors.joint_rate_hz, dt);
+    let imu_gate = Gate::new(scenario.sensors.imu_rate_hz, dt);
+    let truth_gate = Gate::new(scenario.sensors.truth_rate_hz, dt);
+    let noise = &scenario.sensors.noise;
+    let total_steps = (scenario.duration_s / dt).round() as u64;
+    let settle = scenario.settle_s();
+    let mut rod_gap = Stats::default();
+    let mut hand_force = Stats::default();
+    let mut plot_gap: Vec<(f64, f64)> = Vec::new();
+    let mut plot_hand: Vec<(f64, f64)> = Vec::new();
+    let mut points: Vec<[f32; 3]> = Vec::new();
+    let mut last_progress = Instant::now();
+    let mut stop_at: Option<u64> = None;
+    let mut step = 0;
+    while step < total_steps && stop_at.is_none_or(|s| step < s) {
+        let t = step as f64 * dt;
+        // The robot port: readings in, commands out, motors apply them.
+        for (i, robot) in robots.iter_mut().enumerate() {
+            let state = sim.robot_state(i);
+            if joint_gate.fires(step) {
+                let rng = &mut robot.noise_rng;
+                for j in 0..12 {
+                    robot.readings.position[j] =
+                        state.config.joints[j] + noise.joint_position_rad * rng.normal();
+                    robot.readings.velocity[j] =
+                        state.velocity[6 + j] + noise.joint_velocity_radps * rng.normal();
+                    robot.readings.torque[j] =
+                        robot.applied_torques[j] + noise.joint_torque_nm * rng.normal();
+                }
+                log.write(
+                    &robot.channels.joints,
+                    nanos(t),
+                    &JointState {
+                        header: stamp(t),
+                        name: JOINT_NAMES.iter().map(|s| s.to_string()).collect(),
+                        position: robot.readings.position.to_vec(),
+                        velocity: robot.readings.velocity.to_vec(),
+                        effort: robot.readings.torque.to_vec(),
+                    },
+                )?;
+            }
+            if robot.control_gate.fires(step) {
+                robot.controller.tick(t, &robot.readings, &mut robot.command);
+                if !robot.command.is_finite() {
+                    return Err(RunError::Controller {
+                        robot: robot.name.clone(),
+                        time: t,
+                        problem: "a non-finite joint command".into(),
+                    });
+                }
+                let c = &robot.command;
+                log.write(
+                    &robot.channels.command,
+                    nanos(t),
+                    &tandem_msgs::JointCommand {
+                        header: stamp(t),
+                        position: c.position,
+                        velocity: c.velocity,
+                        effort: c.effort,
+                        kp: c.kp,
+                        kd: c.kd,
+                    },
+                )?;
+            }
+            let applied = match &mut robot.latency {
+                Some(line) => line.step(step, &robot.command).1,
+                None => robot.command,
+            };
+            let q: [f64; 12] = state.config.joints.into();
+            let qd: [f64; 12] = std::array::from_fn(|j| state.velocity[6 + j]);
+            robot.applied_torques =
+                sim.set_joint_torques(i, &Vector12::from(applied.torques(&q, &qd)));
+            robot.external_force = Vector3::zeros();
+            robot.external_torque = Vector3::zeros();
+        }
+        for (script, target) in scenario.forces.iter().zip(&force_targets) {
+            let force = script.profile.force_at(t);
+            if force == Vector3::zeros() {
+                continue;
+            }
+            let point = sim.body_pose(*target) * Point3::from(Vector3::from(script.point_m));
+            sim.add_force(*target, force, point.coords);
+            if let BodyRef::Trunk(r) = target {
+                let origin = sim.body_pose(*target).translation.vector;
+                robots[*r].external_force += force;
+                robots[*r].external_torque += (point.coords - origin).cross(&force);
+            }
+        }
+        if let (Some(hand), Some(start), Some((_, end))) = (hand, hand_start, sim.rod_ends()) {
+            let (offset, velocity) = hand.path.offset_at(t);
+            let end_velocity = sim.point_velocity(BodyRef::Rod, end);
+            let force = hand.force((start + offset, velocity), (end, end_velocity), rod_weight);
+            sim.add_force(BodyRef::Rod, force, end);
+            if t >= settle {
+                hand_force.add(force.norm());
+            }
+        }
+        sim.step()?;
+        step += 1;
+        let t = step as f64 * dt;
+        for (i, robot) in robots.iter_mut().enumerate() {
+            let state = sim.robot_state(i);
+            robot.imu.update(&state, dt);
+            if imu_gate.fires(step) {
+                let r = robot.imu.reading().expect("updated");
+                let rng = &mut robot.noise_rng;
+                let gyro =
+                    r.angular_velocity + Vector3::from_fn(|_, _| noise.gyro_radps * rng.normal());
+                let accel = r.specific_force
+                    + Vector3::from_fn(|_, _| noise.accelerometer_mps2 * rng.normal());
+                log.write(
+                    &robot.channels.imu,
+                    nanos(t),
+                    &Imu {
+                        header: frame(t, "imu"),
+                        orientation: quat(&r.orientation),
+                        orientation_covariance: [0.0; 9],
+                        angular_velocity: vec3(&gyro),
+                        angular_velocity_covariance: [0.0; 9],
+                        linear_acceleration: vec3(&accel),
+                        linear_acceleration_covariance: [0.0; 9],
+                    },
+                )?;
+            }
+            if let Some((lidar, gate)) = &mut robot.lidar
+                && gate.fires(step)
+            {
+                let trunk = sim.body_pose(BodyRef::Trunk(i));
+                lidar.scan(sim.as_ref(), &trunk, &mut points);
+                log.write(
+                    robot.channels.lidar.as_ref().expect("lidar channel"),
+                    nanos(t),
+                    &PointCloud2::from_xyz(frame(t, "lidar"), &points),
+                )?;
+            }
+            if truth_gate.fires(step) {
+                let contacts = sim.foot_contacts(i);
+                let c = &state.config;
+                log.write(
+                    &robot.channels.odometry,
+                    nanos(t),
+                    &Odometry {
+                        header: frame(t, "world"),
+                        child_frame_id: "base".into(),
+                        pose: PoseWithCovariance {
+                            pose: geo::Pose {
+                                position: geo::Point {
+                                    x: c.position.x,
+                                    y: c.position.y,
+                                    z: c.position.z,
+                                },
+                                orientation: quat(&c.orientation),
+                            },
+                            covariance: [0.0; 36],
+                        },
+                        twist: TwistWithCovariance {
+                            twist: geo::Twist {
+                                linear: vec3(&Vector3::from(state.velocity.fixed_rows::<3>(0))),
+                                angular: vec3(&Vector3::from(state.velocity.fixed_rows::<3>(3))),
+                            },
+                            covariance: [0.0; 36],
+                        },
+                    },
+                )?;
+                log.write(
+                    &robot.channels.contacts,
+                    nanos(t),
+                    &tandem_msgs::FootContacts {
+                        header: frame(t, "world"),
+                        in_contact: contacts.in_contact,
+                        force: contacts.force.map(|f| vec3(&f)),
+                    },
+                )?;
+                log.write(
+                    &robot.channels.wrench,
+                    nanos(t),
+                    &geo::WrenchStamped {
+                        header: frame(t, "world"),
+                        wrench: geo::Wrench {
+                            force: vec3(&robot.external_force),
+                            torque: vec3(&robot.external_torque),
+                        },
+                    },
+                )?;
+                let fell = has_fallen(c, sim.non_foot_ground_contact(i));
+                if fell && robot.fell_at.is_none() {
+                    robot.fell_at = Some(t);
+                    // Keep half a second of the fall in the log, then stop.
+                    stop_at.get_or_insert(step + (0.5 / dt) as u64);
+                }
+                let v = state.world_linear_velocity();
+                let feet: f64 = contacts.force.iter().map(|f| f.z).sum();
+                if t >= settle && robot.fell_at.is_none() {
+                    robot.height.add(c.position.z);
+                    robot.tilt.add((c.orientation * Vector3::z()).z.clamp(-1.0, 1.0).acos());
+                    robot.speed.add(v.xy().norm());
+                    robot.lateral_speed.add(v.y.abs());
+                    robot.foot_force.add(feet);
+                }
+                robot.plot_height.push((t, c.position.z));
+                robot.plot_vx.push((t, v.x));
+                robot.plot_vy.push((t, v.y));
+                for k in 0..3 {
+                    robot.plot_force[k].push((t, robot.external_force[k]));
+                }
+                robot.plot_feet.push((t, feet));
+            }
+        }
+        if let Some(channel) = &rod_channel
+            && truth_gate.fires(step)
+        {
+            let gaps = sim.rod_joint_gaps();
+            let gap = gaps.iter().copied().fold(0.0, f64::max);
+            if t >= settle {
+                rod_gap.add(gap);
+            }
+            plot_gap.push((t, gap));
+            let mut names = vec!["joint_gap_max_m".to_string()];
+            let mut values = vec![gap];
+            if let Some(h) = hand_force.max() {
+                names.push("hand_force_max_n".into());
+                values.push(h);
+            }
+            log.write(
+                channel,
+                nanos(t),
+                &Scalars { header: stamp(t), name: names, value: values },
+            )?;
+        }
+        if hand.is_some() && truth_gate.fires(step) {
+            plot_hand.push((t, hand_force.max().unwrap_or(0.0)));
+        }
+        if options.progress && last_progress.elapsed().as_secs_f64() > 2.0 {
+            last_progress = Instant::now();
+            eprint!(
+                "\r{}: {:.1} / {:.1} s simulated ({:.1}× real time)   ",
+                scenario.name(),
+                t,
+                scenario.duration_s,
+                t / wall.elapsed().as_secs_f64()
+            );
+        }
+    }
+    if options.progress && wall.elapsed().as_secs_f64() > 2.0 {
+        eprintln!();
+    }
+    log.finish()?;
+    std::fs::rename(&partial, &mcap_path)
+        .map_err(|e| RunError::Output(format!("{}: {e}", mcap_path.display())))?;
+    let sim_time = sim.time();
+    let wall_time = wall.elapsed().as_secs_f64();
+
+    let mut metrics = Metrics::default();
+    for robot in &robots {
+        let p = &robot.prefix;
+        metrics.set(format!("{p}base_height_mean_m"), robot.height.mean());
+        metrics.set(format!("{p}base_height_min_m"), robot.height.min());
+        metrics.set(format!("{p}tilt_max_rad"), robot.tilt.max());
+        metrics.set(format!("{p}speed_max_mps"), robot.speed.max());
+        metrics.set(format!("{p}lateral_speed_max_mps"), robot.lateral_speed.max());
+        metrics.set(format!("{p}foot_force_sum_mean_n"), robot.foot_force.mean());
+    }
+    if world.rod.is_some() {
+        metrics.set("rod_joint_gap_max_m", rod_gap.max());
+    }
+    if hand.is_some() {
+        metrics.set("hand_force_rms_n", hand_force.rms());
+        metrics.set("hand_force_max_n", hand_force.max());
+    }
+    let fell = robots.iter().any(|r| r.fell_at.is_some());
+    let criteria: Vec<CriterionResult> = scenario
+        .parsed_criteria
+        .iter()
+        .map(|c| {
+            let value = metrics.get(&c.metric).flatten();
+            CriterionResult {
+                metric: c.metric.clone(),
+                op: c.op.symbol(),
+                threshold: c.threshold,
+                value,
+                ok: value.is_some_and(|v| c.holds(v)),
+            }
+        })
+        .collect();
+    let passed = criteria.iter().all(|c| c.ok) && (!fell || scenario.expect_fall);
+
+    write_plots(&options.out_dir, &robots, &plot_gap, &plot_hand)?;
+    let digest = fnv1a(
+        &std::fs::read(&mcap_path)
+            .map_err(|e| RunError::Output(format!("{}: {e}", mcap_path.display())))?,
+    );
+    let summary = Summary {
+        scenario: scenario.name(),
+        scenario_file: scenario.file.display().to_string(),
+        backend: sim.backend().to_string(),
+        seed,
+        dt_s: dt,
+        versions: Versions { tandem: env!("TANDEM_COMMIT").to_string(), backend: sim.version() },
+        sim_time_s: sim_time,
+        wall_time_s: wall_time,
+        real_time_factor: sim_time / wall_time.max(1e-9),
+        fell,
+        passed,
+        metrics: metrics.iter().map(|(k, v)| (k.to_string(), v)).collect(),
+        criteria,
+        digest: format!("{digest:016x}"),
+    };
+    write_atomically(
+        &options.out_dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary).expect("serialisable").as_bytes(),
+    )?;
+    Ok(summary)
+}
+
+fn write_plots(
+    dir: &Path,
+    robots: &[RobotRun],
+    gap: &[(f64, f64)],
+    hand: &[(f64, f64)],
+) -> Result<(), RunError> {
+    for robot in robots {
+        let path = dir.join(format!("{}_base.svg", robot.name));
+        plots::stacked(
+            &path,
+            &format!("{}: trunk", robot.name),
+            &[
+                ("height [m]", vec![Series::new("z", &robot.plot_height)]),
+                (
+                    "velocity [m/s]",
+                    vec![Series::new("v_x", &robot.plot_vx), Series::new("v_y", &robot.plot_vy)],
+                ),
+            ],
+        )
+        .map_err(RunError::Output)?;
+        let path = dir.join(format!("{}_forces.svg", robot.name));
+        plots::stacked(
+            &path,
+            &format!("{}: forces", robot.name),
+            &[
+                (
+                    "external force [N]",
+                    vec![
+                        Series::new("F_x", &robot.plot_force[0]),
+                        Series::new("F_y", &robot.plot_force[1]),
+                        Series::new("F_z", &robot.plot_force[2]),
+                    ],
+                ),
+                (
+                    "ground reaction, sum of normals [N]",
+                    vec![Series::new("ΣF_n", &robot.plot_feet)],
+                ),
+            ],
+        )
+        .map_err(RunError::Output)?;
+    }
+    if !gap.is_empty() {
+        let mut panels = vec![("rod joint gap [m]", vec![Series::new("gap", gap)])];
+        if !hand.is_empty() {
+            panels.push(("largest hand force so far [N]", vec![Series::new("|F_hand|", hand)]));
+        }
+        plots::stacked(&dir.join("rod.svg"), "rod", &panels).map_err(RunError::Output)?;
+    }
+    Ok(())
+}
+
+/// Writes a file through a temporary name, so that a reader never sees half of it.
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|e| RunError::Output(format!("{}: {e}", path.display())))
+}
+
+/// FNV-1a, 64 bits: a stable digest (std's hasher may change between Rust releases).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes
+        .iter()
+        .fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3))
+}

@@ -1,0 +1,268 @@
+//! Recording messages to MCAP files that ROS 2 tools open directly.
+//!
+//! The files follow MCAP's `ros2` profile, as rosbag2's MCAP storage plugin writes them: each
+//! channel's schema is the message type's complete `ros2msg` definition
+//! ([`crate::msg::Message::schema`]) named like `sensor_msgs/msg/JointState`, and messages are
+//! encapsulated CDR ([`crate::cdr`]). Chunks are zstd-compressed. Foxglove, `ros2 bag` (with the
+//! MCAP plugin) and rosbags read them.
+
+use crate::cdr::CdrWriter;
+use crate::msg::Message;
+use mcap::records::MessageHeader;
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::marker::PhantomData;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Why recording failed. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum RecorderError {
+    /// The file could not be created.
+    #[error("cannot create MCAP file {}: {source}", path.display())]
+    Create {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed (usually an I/O error while writing).
+    #[error("cannot write MCAP file {}: {source}", path.display())]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// The MCAP library's error.
+        source: mcap::McapError,
+    },
+    /// The last buffered bytes could not be written when finishing.
+    #[error("cannot flush MCAP file {}: {source}", path.display())]
+    Flush {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// [`McapRecorder::channel`] was called twice for one topic.
+    #[error("topic {topic} is already recorded in {}", path.display())]
+    DuplicateTopic {
+        /// The file.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+    },
+    /// A [`Channel`] from another recorder was passed to [`McapRecorder::write`].
+    #[error("channel for topic {topic} does not belong to the recorder of {}", path.display())]
+    ForeignChannel {
+        /// The file being written.
+        path: PathBuf,
+        /// The channel's topic.
+        topic: String,
+    },
+}
+
+/// A typed handle to one recorded topic, from [`McapRecorder::channel`]: writing a message of
+/// the wrong type to a topic does not compile.
+pub struct Channel<M> {
+    recorder: u64,
+    index: usize,
+    id: u16,
+    topic: String,
+    message: PhantomData<fn(&M)>,
+}
+
+impl<M> Channel<M> {
+    /// The topic.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+// Manual impls: derives would needlessly require `M: Clone`/`M: Debug`.
+impl<M> Clone for Channel<M> {
+    fn clone(&self) -> Self {
+        Self {
+            recorder: self.recorder,
+            index: self.index,
+            id: self.id,
+            topic: self.topic.clone(),
+            message: PhantomData,
+        }
+    }
+}
+
+impl<M: Message> std::fmt::Debug for Channel<M> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Channel").field("topic", &self.topic).field("type", &M::TYPE).finish()
+    }
+}
+
+/// What a finished recording holds.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordingSummary {
+    /// The file written.
+    pub path: PathBuf,
+    /// Messages written per topic, including topics with none.
+    pub messages_per_topic: BTreeMap<String, u64>,
+}
+
+impl RecordingSummary {
+    /// Messages written on all topics.
+    pub fn total_messages(&self) -> u64 {
+        self.messages_per_topic.values().sum()
+    }
+}
+
+/// Per-topic bookkeeping.
+#[derive(Debug)]
+struct TopicState {
+    topic: String,
+    messages: u64,
+}
+
+/// Distinguishes recorders so that a [`Channel`] cannot be used with the wrong one.
+static NEXT_RECORDER_ID: AtomicU64 = AtomicU64::new(0);
+
+/// Writes typed messages to one MCAP file.
+///
+/// Open channels with [`McapRecorder::channel`], write with [`McapRecorder::write`] and end with
+/// [`McapRecorder::finish`], which writes the summary and index. A recorder dropped without
+/// `finish` still tries to finish the file, but cannot report failure.
+///
+/// Compression runs on the calling thread (zstd's worker threads are off), so recording never
+/// starts threads of its own; give the recorder its own thread if writes must not stall a loop.
+pub struct McapRecorder {
+    id: u64,
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    /// Schema id per message type, so channels of one type share one schema record.
+    schemas: HashMap<&'static str, u16>,
+    /// Index into `topics` per topic name.
+    topic_index: HashMap<String, usize>,
+    topics: Vec<TopicState>,
+    /// Reused for every message, so that writing allocates nothing once it has grown.
+    buffer: CdrWriter,
+}
+
+impl std::fmt::Debug for McapRecorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("McapRecorder")
+            .field("path", &self.path)
+            .field("topics", &self.topics)
+            .finish_non_exhaustive()
+    }
+}
+
+impl McapRecorder {
+    /// Uncompressed bytes per chunk: large enough to compress well, small enough that a crash
+    /// loses little (readers can recover complete chunks of an unfinished file).
+    pub const CHUNK_SIZE: u64 = 1 << 20;
+
+    /// Creates (or truncates) the file at `path` and writes the MCAP header.
+    pub fn create(path: impl AsRef<Path>) -> Result<Self, RecorderError> {
+        let path = path.as_ref().to_path_buf();
+        let file = File::create(&path)
+            .map_err(|source| RecorderError::Create { path: path.clone(), source })?;
+        let writer = mcap::WriteOptions::new()
+            .profile("ros2")
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0)
+            .chunk_size(Some(Self::CHUNK_SIZE))
+            .create(BufWriter::new(file))
+            .map_err(|source| RecorderError::Mcap { path: path.clone(), source })?;
+        Ok(Self {
+            id: NEXT_RECORDER_ID.fetch_add(1, Ordering::Relaxed),
+            path,
+            writer,
+            schemas: HashMap::new(),
+            topic_index: HashMap::new(),
+            topics: Vec::new(),
+            buffer: CdrWriter::new(),
+        })
+    }
+
+    /// The file being written.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Registers `topic` for messages of type `M`. The type's schema is written once, however
+    /// many topics use it. Registering a topic twice is an error.
+    pub fn channel<M: Message>(&mut self, topic: &str) -> Result<Channel<M>, RecorderError> {
+        if self.topic_index.contains_key(topic) {
+            return Err(RecorderError::DuplicateTopic {
+                path: self.path.clone(),
+                topic: topic.to_owned(),
+            });
+        }
+        let schema_id = match self.schemas.get(M::TYPE) {
+            Some(&id) => id,
+            None => {
+                let id = self
+                    .writer
+                    .add_schema(M::TYPE, "ros2msg", M::schema().as_bytes())
+                    .map_err(|source| self.mcap_error(source))?;
+                self.schemas.insert(M::TYPE, id);
+                id
+            }
+        };
+        let id = self
+            .writer
+            .add_channel(schema_id, topic, "cdr", &BTreeMap::new())
+            .map_err(|source| self.mcap_error(source))?;
+        let index = self.topics.len();
+        self.topics.push(TopicState { topic: topic.to_owned(), messages: 0 });
+        self.topic_index.insert(topic.to_owned(), index);
+        Ok(Channel { recorder: self.id, index, id, topic: topic.to_owned(), message: PhantomData })
+    }
+
+    /// Writes `message` on `channel`, logged (and published) at `log_time_ns` nanoseconds on
+    /// the recording's clock. The message's sequence number is its index on the channel.
+    pub fn write<M: Message>(
+        &mut self,
+        channel: &Channel<M>,
+        log_time_ns: u64,
+        message: &M,
+    ) -> Result<(), RecorderError> {
+        let Some(state) =
+            self.topics.get_mut(channel.index).filter(|_| channel.recorder == self.id)
+        else {
+            return Err(RecorderError::ForeignChannel {
+                path: self.path.clone(),
+                topic: channel.topic.clone(),
+            });
+        };
+        // MCAP's sequence is 32 bits; wrapping after 4 G messages is what publishers do.
+        let sequence = state.messages as u32;
+        self.buffer.clear();
+        message.write(&mut self.buffer);
+        let header = MessageHeader {
+            channel_id: channel.id,
+            sequence,
+            log_time: log_time_ns,
+            publish_time: log_time_ns,
+        };
+        if let Err(source) = self.writer.write_to_known_channel(&header, self.buffer.as_bytes()) {
+            return Err(self.mcap_error(source));
+        }
+        self.topics[channel.index].messages += 1;
+        Ok(())
+    }
+
+    /// Writes the summary and index, flushes the file and reports what it holds.
+    pub fn finish(mut self) -> Result<RecordingSummary, RecorderError> {
+        self.writer.finish().map_err(|source| self.mcap_error(source))?;
+        let Self { path, writer, topics, .. } = self;
+        writer.into_inner().into_inner().map_err(|error| RecorderError::Flush {
+            path: path.clone(),
+            source: error.into_error(),
+        })?;
+        let messages_per_topic =
+            topics.into_iter().map(|state| (state.topic, state.messages)).collect();
+        Ok(RecordingSummary { path, messages_per_topic })
+    }
+
+    fn mcap_error(&self, source: mcap::McapError) -> RecorderError {
+        RecorderError::Mcap { path: self.path.clone(), source }
+    }
+}

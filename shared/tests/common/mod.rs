@@ -1,0 +1,169 @@
+//! One sample of every message type, shared by the tests and `examples/write_sample_mcap.rs`.
+//! Values are chosen to exercise the codec: odd-length strings (so padding follows them), empty
+//! and non-empty sequences, negative and non-integer numbers, non-ASCII text.
+
+#![allow(dead_code)]
+
+use std::fmt::Debug;
+use tandem_shared::msg::Message;
+use tandem_shared::msg::builtin_interfaces::Time;
+use tandem_shared::msg::geometry_msgs::{
+    Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, Twist, TwistStamped,
+    TwistWithCovariance, Vector3, Wrench, WrenchStamped,
+};
+use tandem_shared::msg::nav_msgs::Odometry;
+use tandem_shared::msg::sensor_msgs::{Imu, JointState, PointCloud2, PointField};
+use tandem_shared::msg::std_msgs::Header;
+use tandem_shared::msg::tandem_msgs::{FootContacts, JointCommand, Scalars};
+use tandem_shared::robot::JOINT_NAMES;
+
+/// What the tests need of a message type; every type in `tandem_shared::msg` is one.
+pub(crate) trait Sample: Message + Clone + Default + PartialEq + Debug {}
+impl<M: Message + Clone + Default + PartialEq + Debug> Sample for M {}
+
+/// Something done with each sample, generic over its type.
+pub(crate) trait Visitor {
+    /// Called once per message type with a topic name for it and a sample value.
+    fn visit<M: Sample>(&mut self, topic: &str, sample: M);
+}
+
+/// `0.0, 0.1, 0.2, …` offset by `start`, as an array.
+fn ramp<const N: usize>(start: f64) -> [f64; N] {
+    std::array::from_fn(|i| start + 0.1 * i as f64)
+}
+
+pub(crate) fn header(frame_id: &str) -> Header {
+    Header::new(Time { sec: 1_754_000_123, nanosec: 456_789_012 }, frame_id)
+}
+
+pub(crate) fn vector3(x: f64, y: f64, z: f64) -> Vector3 {
+    Vector3 { x, y, z }
+}
+
+pub(crate) fn pose() -> Pose {
+    Pose {
+        position: Point { x: 1.5, y: -2.25, z: 0.3 },
+        orientation: Quaternion { x: 0.0, y: 0.0, z: 0.382_683_432, w: 0.923_879_533 },
+    }
+}
+
+pub(crate) fn twist() -> Twist {
+    Twist { linear: vector3(0.4, -0.1, 0.0), angular: vector3(0.0, 0.0, 0.7) }
+}
+
+pub(crate) fn wrench() -> Wrench {
+    Wrench { force: vector3(12.0, -3.5, 0.0), torque: vector3(0.0, 0.25, -1.0) }
+}
+
+/// Calls `visitor` with one sample of every message type, each on its own topic.
+pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
+    visitor.visit("/time", Time { sec: -3, nanosec: 999_999_999 });
+    visitor.visit("/header", header("odom"));
+    visitor.visit("/vector3", vector3(1.0, -2.0, 1e-300));
+    visitor.visit("/point", Point { x: f64::MAX, y: -0.0, z: 3.0 });
+    visitor.visit("/quaternion", pose().orientation);
+    visitor.visit("/pose", pose());
+    visitor.visit("/twist", twist());
+    visitor.visit("/wrench", wrench());
+    visitor.visit("/wrench_stamped", WrenchStamped { header: header("base"), wrench: wrench() });
+    visitor.visit("/twist_stamped", TwistStamped { header: header("base"), twist: twist() });
+    visitor.visit("/pose_stamped", PoseStamped { header: header("world"), pose: pose() });
+    visitor
+        .visit("/pose_with_covariance", PoseWithCovariance { pose: pose(), covariance: ramp(1.0) });
+    visitor.visit(
+        "/twist_with_covariance",
+        TwistWithCovariance { twist: twist(), covariance: ramp(-2.0) },
+    );
+    visitor.visit(
+        "/joint_states",
+        JointState {
+            header: header(""),
+            name: JOINT_NAMES.iter().map(|&name| name.to_owned()).collect(),
+            position: ramp::<12>(0.0).to_vec(),
+            velocity: ramp::<12>(-1.0).to_vec(),
+            effort: Vec::new(),
+        },
+    );
+    visitor.visit(
+        "/imu",
+        Imu {
+            header: header("imu_link"),
+            orientation: pose().orientation,
+            orientation_covariance: ramp(0.01),
+            angular_velocity: vector3(0.01, -0.02, 0.7),
+            angular_velocity_covariance: ramp(0.02),
+            linear_acceleration: vector3(0.1, 0.0, 9.81),
+            linear_acceleration_covariance: ramp(0.03),
+        },
+    );
+    visitor.visit(
+        "/point_field",
+        PointField {
+            name: "intensity".into(),
+            offset: 12,
+            datatype: PointField::FLOAT32,
+            count: 1,
+        },
+    );
+    visitor.visit(
+        "/points",
+        PointCloud2::from_xyz(header("lidar"), &[[1.0, 2.0, 3.0], [-0.5, 0.25, 8.0], [0.0; 3]]),
+    );
+    visitor.visit(
+        "/odom",
+        Odometry {
+            header: header("odom"),
+            child_frame_id: "base".into(),
+            pose: PoseWithCovariance { pose: pose(), covariance: ramp(0.5) },
+            twist: TwistWithCovariance { twist: twist(), covariance: ramp(0.25) },
+        },
+    );
+    visitor.visit(
+        "/foot_contacts",
+        FootContacts {
+            header: header("base"),
+            in_contact: [true, false, false, true],
+            force: [
+                vector3(1.0, 2.0, 80.5),
+                vector3(0.0, 0.0, 0.0),
+                vector3(0.0, 0.0, 0.0),
+                vector3(-1.0, 0.5, 75.0),
+            ],
+        },
+    );
+    visitor.visit(
+        "/joint_command",
+        JointCommand {
+            header: header(""),
+            position: ramp(0.0),
+            velocity: ramp(1.0),
+            effort: ramp(-1.0),
+            kp: [20.0; 12],
+            kd: [0.5; 12],
+        },
+    );
+    visitor.visit(
+        "/scalars",
+        Scalars {
+            header: header("größe"),
+            name: vec!["admittance/vx".into(), "cbf/h".into(), "ü".into()],
+            value: vec![0.125, -3.0, f64::INFINITY],
+        },
+    );
+}
+
+/// The sample of type `M`.
+pub(crate) fn sample<M: Sample>() -> M {
+    struct Find<M>(Option<M>);
+    impl<M: Message> Visitor for Find<M> {
+        fn visit<N: Sample>(&mut self, _topic: &str, sample: N) {
+            if N::TYPE == M::TYPE {
+                // Same type name, same type: decode the bytes as M.
+                self.0 = M::from_cdr(&sample.to_cdr()).ok();
+            }
+        }
+    }
+    let mut find = Find(None);
+    visit_samples(&mut find);
+    find.0.expect("every message type has a sample")
+}
