@@ -238,6 +238,18 @@ impl RapierSim {
             links.push(handle);
         }
         let trunk = links[0];
+        for payload in &spec.payloads {
+            let h = payload.half_extents;
+            let collider = self.colliders.insert_with_parent(
+                ColliderBuilder::cuboid(h.x, h.y, h.z)
+                    .translation(to_glam(&payload.position))
+                    .mass(payload.mass)
+                    .build(),
+                trunk,
+                &mut self.bodies,
+            );
+            other_colliders.push(collider);
+        }
         let mut hinge_joints = Vec::new();
         for (i, body) in model.bodies.iter().enumerate() {
             let (Some(parent), BodyJoint::Hinge(joint)) = (body.parent, &body.joint) else {

@@ -141,3 +141,113 @@ fn a_pd_stand_stays_up_ten_seconds() {
     let weight = Quadruped::go2().total_mass() * 9.81;
     assert!((mean - weight).abs() < 0.01 * weight, "{mean} vs {weight}");
 }
+
+#[test]
+fn a_payload_adds_its_weight_to_the_feet() {
+    let mut initial = Configuration::level(stand_joints());
+    initial.position.z = 0.29;
+    let mut spec = world(9.81, initial);
+    spec.robots[0].payloads.push(tandem_scenarios::sim::PayloadSpec {
+        mass: 5.0,
+        position: Vector3::new(0.0, 0.0, 0.08),
+        half_extents: Vector3::new(0.1, 0.05, 0.02),
+    });
+    let mut sim = RapierSim::new(&spec).unwrap();
+    let target = stand_joints();
+    let mut forces = Vec::new();
+    for step in 0..3000 {
+        let state = sim.robot_state(0);
+        let tau = (target - state.config.joints) * 80.0 - state.velocity.fixed_rows::<12>(6) * 2.0;
+        sim.set_joint_torques(0, &tau);
+        sim.step().unwrap();
+        if step > 2000 {
+            forces.push(sim.foot_contacts(0).force.iter().map(|f| f.z).sum::<f64>());
+        }
+    }
+    let mean = forces.iter().sum::<f64>() / forces.len() as f64;
+    let weight = (Quadruped::go2().total_mass() + 5.0) * 9.81;
+    assert!((mean - weight).abs() < 0.01 * weight, "{mean} vs {weight}");
+}
+
+#[test]
+fn rays_hit_a_box_at_its_distance_and_miss_into_the_void() {
+    let mut initial = Configuration::level(stand_joints());
+    initial.position.z = 0.29;
+    let mut spec = world(9.81, initial);
+    spec.boxes.push(tandem_scenarios::sim::BoxSpec {
+        position: Vector3::new(2.0, 0.0, 0.5),
+        yaw: 0.0,
+        half_extents: Vector3::new(0.25, 1.0, 0.5),
+    });
+    let mut sim = RapierSim::new(&spec).unwrap();
+    sim.step().unwrap();
+    let origin = Vector3::new(0.5, 0.0, 0.5);
+    let mut hits = Vec::new();
+    sim.cast_rays(origin, &[Vector3::x(), Vector3::z(), -Vector3::z()], 10.0, &mut hits);
+    assert!((hits[0] - 1.25).abs() < 1e-6, "box face at x = 1.75: {}", hits[0]);
+    assert!(hits[1].is_infinite(), "nothing above");
+    assert!((hits[2] - 0.5).abs() < 1e-6, "the ground: {}", hits[2]);
+}
+
+/// Two PD-standing Go2s 1.2 m apart, the second pulled forward with 40 N after 1 s; returns
+/// the largest rod joint gap and how far the pulled robot moved.
+fn pull_pair(with_rod: bool) -> (f64, f64) {
+    let mut a = Configuration::level(stand_joints());
+    a.position.z = 0.29;
+    let mut b = a;
+    b.position.x = 1.2;
+    let mut spec = world(9.81, a);
+    spec.robots.push(RobotSpec {
+        name: "leader".into(),
+        model: Arc::new(RobotModel::go2()),
+        initial: b,
+        payloads: vec![],
+    });
+    if with_rod {
+        spec.rod = Some(tandem_scenarios::sim::RodSpec {
+            robot: 0,
+            mount: Vector3::new(0.1, 0.0, 0.08),
+            direction: Vector3::x(),
+            length: 1.0,
+            radius: 0.015,
+            mass: 1.0,
+            end: tandem_scenarios::sim::RodEnd::Robot {
+                robot: 1,
+                mount: Vector3::new(-0.1, 0.0, 0.08),
+            },
+        });
+    }
+    let mut sim = RapierSim::new(&spec).unwrap();
+    assert!(
+        sim.rod_joint_gaps().iter().all(|g| *g < 1e-9),
+        "built closed: {:?}",
+        sim.rod_joint_gaps()
+    );
+    let target = stand_joints();
+    let mut worst: f64 = 0.0;
+    for step in 0..3000 {
+        for r in 0..2 {
+            let state = sim.robot_state(r);
+            let tau =
+                (target - state.config.joints) * 60.0 - state.velocity.fixed_rows::<12>(6) * 2.0;
+            sim.set_joint_torques(r, &tau);
+        }
+        if step > 1000 {
+            let p = sim.body_pose(BodyRef::Trunk(1)).translation.vector;
+            sim.add_force(BodyRef::Trunk(1), Vector3::new(40.0, 0.0, 0.0), p);
+        }
+        sim.step().unwrap();
+        worst = sim.rod_joint_gaps().into_iter().fold(worst, f64::max);
+    }
+    (worst, sim.robot_state(1).config.position.x - 1.2)
+}
+
+#[test]
+fn two_robots_joined_by_a_rod_stay_joined() {
+    let (gap, moved_with_rod) = pull_pair(true);
+    assert!(gap < 1e-3, "gap {gap}");
+    // The rod passes the pull on: the follower holds the pulled robot back.
+    let (_, moved_alone) = pull_pair(false);
+    assert!(moved_alone > 0.005, "the pull moves a lone robot: {moved_alone}");
+    assert!(moved_with_rod < 0.5 * moved_alone, "{moved_with_rod} vs {moved_alone}");
+}
