@@ -251,3 +251,26 @@ fn two_robots_joined_by_a_rod_stay_joined() {
     assert!(moved_alone > 0.005, "the pull moves a lone robot: {moved_alone}");
     assert!(moved_with_rod < 0.5 * moved_alone, "{moved_with_rod} vs {moved_alone}");
 }
+
+#[test]
+fn the_lidar_sees_the_rod_that_collides_with_nothing() {
+    let mut initial = Configuration::level(stand_joints());
+    initial.position.z = 0.29;
+    let mut spec = world(9.81, initial);
+    spec.rod = Some(tandem_scenarios::sim::RodSpec {
+        robot: 0,
+        mount: Vector3::new(0.1, 0.0, 0.08),
+        direction: Vector3::x(),
+        length: 1.0,
+        radius: 0.02,
+        mass: 1.0,
+        end: tandem_scenarios::sim::RodEnd::Hand,
+    });
+    let mut sim = RapierSim::new(&spec).unwrap();
+    sim.step().unwrap();
+    let (start, end) = sim.rod_ends().unwrap();
+    let middle = 0.5 * (start + end);
+    let mut hits = Vec::new();
+    sim.cast_rays(middle + Vector3::new(0.0, 0.0, 1.0), &[-Vector3::z()], 5.0, &mut hits);
+    assert!((hits[0] - (1.0 - 0.02)).abs() < 1e-3, "the ray stops on the rod's top: {}", hits[0]);
+}
