@@ -1,0 +1,251 @@
+//! Acceleration-limited base reference generation (paper Section II-D, Eq. velocity_update, with
+//! the acceleration of Eq. acc_admittance and the saturation of Section III).
+//!
+//! Each tick: the commanded acceleration in the base frame is
+//! a′ = K_b (v_cmd − ṙ_d) + a_extra, where ṙ_d is the desired velocity expressed in B by the
+//! desired yaw and a_extra carries the admittance term K_f F̂ and the CBF correction a_b* ô of
+//! the compliance layer (zero without it); a′ is clamped per component to ±a_max in B (as the
+//! paper clamps), rotated by yaw into G, and integrated:
+//!
+//! - ṙ_d,k = clamp(ṙ_d,k−1 + a Δt, ±v_max) per component in G;
+//! - r_d,k = r_d,k−1 + ṙ_d,k−1 Δt + ½ a Δt² (the paper writes ṙ_d,k here, which counts the
+//!   acceleration twice; this is the exact update for constant acceleration over the tick);
+//! - then ṙ_d,k is saturated within ±δ_v of the estimated velocity per component (Section III),
+//!   so a pushed robot's reference does not run away from it.
+//!
+//! Yaw follows the commanded yaw rate through the same rate limit (the paper plans x, y only).
+
+use nalgebra::{Rotation2, Vector2};
+
+/// Limits and gains of the planner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BasePlannerParams {
+    /// Per-component acceleration limit a_max (x, y in B) [m/s²].
+    pub max_acceleration: Vector2<f64>,
+    /// Per-component velocity limit v_max (x, y in G) [m/s].
+    pub max_velocity: Vector2<f64>,
+    /// Velocity-tracking gain K_b [1/s]; the paper's choice is a_max / v_max.
+    pub k_b: f64,
+    /// Half-width δ_v of the band around the estimated velocity [m/s].
+    pub velocity_band: f64,
+    /// Yaw acceleration limit [rad/s²].
+    pub max_yaw_acceleration: f64,
+    /// Yaw rate limit [rad/s].
+    pub max_yaw_rate: f64,
+}
+
+impl BasePlannerParams {
+    /// The paper's gain K_b = a_max / v_max (Eq. after acc_admittance), from the x components.
+    pub fn paper_k_b(max_acceleration: f64, max_velocity: f64) -> f64 {
+        max_acceleration / max_velocity
+    }
+}
+
+/// What the planner is told each tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannerInput {
+    /// The leader's velocity command v_cmd (x, y in B) [m/s].
+    pub velocity_command: Vector2<f64>,
+    /// The commanded yaw rate [rad/s].
+    pub yaw_rate_command: f64,
+    /// Extra acceleration in B (admittance and CBF terms) [m/s²].
+    pub extra_acceleration: Vector2<f64>,
+    /// The estimated base velocity (x, y in G) [m/s].
+    pub estimated_velocity: Vector2<f64>,
+}
+
+/// The desired base motion in the horizontal plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BaseReference {
+    /// r_d (G) [m].
+    pub position: Vector2<f64>,
+    /// ṙ_d (G) [m/s].
+    pub velocity: Vector2<f64>,
+    /// The acceleration applied this tick (G) [m/s²].
+    pub acceleration: Vector2<f64>,
+    /// Desired yaw [rad].
+    pub yaw: f64,
+    /// Desired yaw rate [rad/s].
+    pub yaw_rate: f64,
+}
+
+/// The base planner.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BasePlanner {
+    params: BasePlannerParams,
+    reference: BaseReference,
+}
+
+impl BasePlanner {
+    /// A planner starting at rest at `position`, heading `yaw`.
+    pub fn new(params: BasePlannerParams, position: Vector2<f64>, yaw: f64) -> Self {
+        Self {
+            params,
+            reference: BaseReference {
+                position,
+                velocity: Vector2::zeros(),
+                acceleration: Vector2::zeros(),
+                yaw,
+                yaw_rate: 0.0,
+            },
+        }
+    }
+
+    /// The current reference.
+    pub fn reference(&self) -> &BaseReference {
+        &self.reference
+    }
+
+    /// Re-anchors the reference at a pose (e.g. the estimate, after a fall or at start).
+    pub fn reset(&mut self, position: Vector2<f64>, velocity: Vector2<f64>, yaw: f64) {
+        self.reference = BaseReference {
+            position,
+            velocity,
+            acceleration: Vector2::zeros(),
+            yaw,
+            yaw_rate: 0.0,
+        };
+    }
+
+    /// One tick of `dt` seconds.
+    pub fn step(&mut self, input: &PlannerInput, dt: f64) -> &BaseReference {
+        let p = &self.params;
+        let r = &mut self.reference;
+        let yaw = Rotation2::new(r.yaw);
+        let velocity_b = yaw.inverse() * r.velocity;
+        let wanted = (input.velocity_command - velocity_b) * p.k_b + input.extra_acceleration;
+        let clamped_b = wanted.zip_map(&p.max_acceleration, |a, m| a.clamp(-m, m));
+        let a = yaw * clamped_b;
+        let previous_velocity = r.velocity;
+        let velocity = (previous_velocity + a * dt).zip_map(&p.max_velocity, |v, m| v.clamp(-m, m));
+        r.position += previous_velocity * dt + a * (0.5 * dt * dt);
+        r.velocity = velocity.zip_map(&input.estimated_velocity, |v, e| {
+            v.clamp(e - p.velocity_band, e + p.velocity_band)
+        });
+        r.acceleration = a;
+        let yaw_acceleration = ((input.yaw_rate_command - r.yaw_rate) * p.k_b)
+            .clamp(-p.max_yaw_acceleration, p.max_yaw_acceleration);
+        let previous_rate = r.yaw_rate;
+        r.yaw_rate = (previous_rate + yaw_acceleration * dt).clamp(-p.max_yaw_rate, p.max_yaw_rate);
+        r.yaw += previous_rate * dt + 0.5 * yaw_acceleration * dt * dt;
+        &self.reference
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> BasePlannerParams {
+        BasePlannerParams {
+            max_acceleration: Vector2::new(1.0, 0.8),
+            max_velocity: Vector2::new(1.0, 0.5),
+            k_b: BasePlannerParams::paper_k_b(1.0, 1.0),
+            velocity_band: 10.0,
+            max_yaw_acceleration: 2.0,
+            max_yaw_rate: 1.5,
+        }
+    }
+
+    fn tracking(command: Vector2<f64>) -> PlannerInput {
+        PlannerInput {
+            velocity_command: command,
+            yaw_rate_command: 0.0,
+            extra_acceleration: Vector2::zeros(),
+            estimated_velocity: Vector2::zeros(),
+        }
+    }
+
+    #[test]
+    fn the_velocity_settles_on_the_command_as_a_first_order_system() {
+        let mut planner = BasePlanner::new(params(), Vector2::zeros(), 0.0);
+        let dt = 0.002;
+        let mut input = tracking(Vector2::new(0.5, 0.0));
+        for k in 0..2500 {
+            input.estimated_velocity = planner.reference().velocity;
+            planner.step(&input, dt);
+            // Below the acceleration limit v = v_cmd (1 − e^{−K_b t}) (the paper's closed form).
+            let t = (k + 1) as f64 * dt;
+            let expected = 0.5 * (1.0 - (-t).exp());
+            assert!(
+                (planner.reference().velocity.x - expected).abs() < 2e-3,
+                "{t}: {}",
+                planner.reference().velocity.x
+            );
+        }
+    }
+
+    #[test]
+    fn limits_hold_and_position_integrates_exactly() {
+        let mut planner = BasePlanner::new(params(), Vector2::new(1.0, 2.0), 0.7);
+        let dt = 0.002;
+        let mut input = tracking(Vector2::new(5.0, -5.0));
+        let mut expected_position = Vector2::new(1.0, 2.0);
+        for _ in 0..3000 {
+            input.estimated_velocity = planner.reference().velocity;
+            let v0 = planner.reference().velocity;
+            let r = *planner.step(&input, dt);
+            let a_b = Rotation2::new(0.7).inverse() * r.acceleration;
+            assert!(a_b.x.abs() <= 1.0 + 1e-12 && a_b.y.abs() <= 0.8 + 1e-12, "{a_b}");
+            assert!(r.velocity.x.abs() <= 1.0 + 1e-12 && r.velocity.y.abs() <= 0.5 + 1e-12);
+            expected_position += v0 * dt + r.acceleration * (0.5 * dt * dt);
+            assert!((r.position - expected_position).norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_body_frame_command_moves_along_the_heading() {
+        let yaw = std::f64::consts::FRAC_PI_2;
+        let mut planner = BasePlanner::new(params(), Vector2::zeros(), yaw);
+        let mut input = tracking(Vector2::new(0.3, 0.0));
+        for _ in 0..5000 {
+            input.estimated_velocity = planner.reference().velocity;
+            planner.step(&input, 0.002);
+        }
+        let v = planner.reference().velocity;
+        assert!(
+            v.x.abs() < 1e-6 && (v.y - 0.3).abs() < 1e-3,
+            "forward in B is +y in G at 90°: {v}"
+        );
+    }
+
+    #[test]
+    fn the_reference_stays_within_the_band_around_the_estimate() {
+        let mut p = params();
+        p.velocity_band = 0.1;
+        let mut planner = BasePlanner::new(p, Vector2::zeros(), 0.0);
+        let mut input = tracking(Vector2::new(1.0, 0.0));
+        input.estimated_velocity = Vector2::new(0.0, -0.4);
+        for _ in 0..2000 {
+            let r = planner.step(&input, 0.002);
+            assert!(
+                r.velocity.x <= 0.1 + 1e-12 && (r.velocity.y + 0.4).abs() <= 0.1 + 1e-12,
+                "{}",
+                r.velocity
+            );
+        }
+    }
+
+    #[test]
+    fn extra_acceleration_is_added_before_the_clamp() {
+        let mut planner = BasePlanner::new(params(), Vector2::zeros(), 0.0);
+        let mut input = tracking(Vector2::zeros());
+        input.extra_acceleration = Vector2::new(3.0, 0.2);
+        let r = planner.step(&input, 0.002);
+        assert_eq!(r.acceleration, Vector2::new(1.0, 0.2));
+    }
+
+    #[test]
+    fn yaw_follows_the_rate_command_within_its_limits() {
+        let mut planner = BasePlanner::new(params(), Vector2::zeros(), 0.0);
+        let mut input = tracking(Vector2::zeros());
+        input.yaw_rate_command = 3.0;
+        let mut last = 0.0;
+        for _ in 0..3000 {
+            let r = planner.step(&input, 0.002);
+            assert!(r.yaw_rate <= 1.5 + 1e-12 && r.yaw_rate - last <= 2.0 * 0.002 + 1e-12);
+            last = r.yaw_rate;
+        }
+        assert!((last - 1.5).abs() < 1e-9);
+    }
+}
