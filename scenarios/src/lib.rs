@@ -12,6 +12,8 @@ pub mod forces;
 pub mod hand;
 pub mod latency;
 pub mod metrics;
+#[cfg(feature = "mujoco")]
+pub mod mujoco_backend;
 pub mod plots;
 pub mod random;
 pub mod rapier_backend;

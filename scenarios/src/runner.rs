@@ -296,6 +296,9 @@ pub fn build_simulator(
 ) -> Result<Box<dyn Simulator>, RunError> {
     match backend {
         Backend::Rapier => Ok(Box::new(RapierSim::new(world)?)),
+        #[cfg(feature = "mujoco")]
+        Backend::Mujoco => Ok(Box::new(crate::mujoco_backend::MujocoSim::new(world)?)),
+        #[cfg(not(feature = "mujoco"))]
         Backend::Mujoco => Err(RunError::Simulator(SimError::Build(
             "the MuJoCo backend is not built into this binary (build with --features mujoco)"
                 .into(),

@@ -1,0 +1,1020 @@
+//! The MuJoCo backend (optional, `--features mujoco`): MuJoCo 3.17.0 through `mujoco-rs`, on an
+//! MJCF world written from tandem's typed robot model and the [`WorldSpec`].
+//!
+//! It mirrors the rapier backend ([`crate::rapier_backend`]) in behaviour and conventions; what
+//! each choice is and why:
+//!
+//! - **The world's MJCF** ([`world_mjcf`]) is generated, never read from a file: one `<body>`
+//!   tree per robot with a `<freejoint>`, names prefixed per robot (`r0/FL_hip`), inertials as
+//!   full tensors (`fullinertia`), hinges with the model's range, armature, damping and friction
+//!   loss, collision primitives with MuJoCo's half-size conventions (the typed model already uses
+//!   them), a floor plane and the static boxes.
+//! - **Motors**: one `motor` actuator per hinge (gear 1, `ctrlrange` ± the model's torque limit),
+//!   driven through `ctrl`. [`Simulator::set_joint_torques`] clamps first (a non-finite torque
+//!   becomes 0) and returns what the motors apply; MuJoCo's joint damping and friction loss are
+//!   passive forces and not part of it, as in rapier.
+//! - **Contact model**: the scenario states the effective foot-ground μ, and MuJoCo takes the
+//!   larger coefficient of a pair (or the higher-priority geom's), so the feet and the floor both
+//!   get μ and the model's foot priority and own friction are dropped. The feet use MuJoCo's
+//!   *default, stiff* contact (`solimp` 0.9 0.95 0.001, `solref` 0.02 1, no margin) with
+//!   `condim` 3 (sliding friction only), not the menagerie's soft, `condim` 6 foot: rapier's
+//!   contacts are nearly rigid and have no torsional or rolling friction, and the two backends
+//!   must agree on a standing height within 1 cm (measured on a PD stand, kp 60, kd 2: the soft
+//!   foot sinks 5 mm more with `condim` 3 and noslip, 14 mm as the menagerie has it). Geom
+//!   margins are dropped everywhere (rapier ignores them; a 1 mm margin lifts the stand by
+//!   1 mm). Other geoms keep the model's friction and `condim`.
+//! - **No slip**: MuJoCo's friction is soft too, so under a constant sideways load a foot
+//!   creeps (a PD-standing Go2's feet splay and its trunk sinks 5 mm in 10 s) and a joint's
+//!   friction loss lets it creep under a torque below the loss (0.6 mrad in 0.5 s in the
+//!   pendulum test). The noslip post-processor ([`NOSLIP_ITERATIONS`] iterations) makes dry
+//!   friction hold, as rapier's does, at roughly twice the cost of a step without it.
+//! - **Integrator**: `implicitfast` at the scenario's dt (1-5 ms): it treats the velocity
+//!   derivatives of joint damping (and of any velocity-dependent force) implicitly, so damping
+//!   cannot destabilise a step whatever the link inertia, costs about what `Euler` does, and is
+//!   what MuJoCo recommends for new models; RK4 would cost four evaluations a step and has no
+//!   implicit damping. The controllers' PD law is explicit either way (it is computed outside, at
+//!   its own rate). The solver is MuJoCo's default Newton with its own convergence test:
+//!   [`WorldSpec::solver_iterations`] (rapier's substeps) does not apply.
+//! - **Static boxes** have rapier's default friction (0.5) there, and a foot on one gets the
+//!   mean of the two coefficients; here a box gets that mean and contact priority, so a foot on a
+//!   box sees the same μ.
+//! - **Self-collision** within a robot is off, as in rapier, through the collision bitmasks: the
+//!   world's geoms are type 1, robot r's are type 2^(r+1) and collide with the world and every
+//!   other robot (at most [`MAX_ROBOTS`] robots).
+//! - **Payloads** are box geoms on the trunk (they collide and the LiDAR's own-trunk exclusion
+//!   covers them, as in rapier); their mass and box inertia are folded into the trunk's inertial
+//!   (a geom's `mass` does not count once a body has an explicit `<inertial>`).
+//! - **Rod**: a body with a `<freejoint>`, a uniform slender rod's inertia and a capsule that
+//!   collides with nothing (contype = conaffinity = 0) but rays see; its ends are tied to trunk
+//!   mount sites by `equality connect` constraints (site form), whose soft `solref` is tightened
+//!   to a time constant of 2·dt (MuJoCo's floor for stability) so the joints do not drift apart.
+//! - **State**: q and ν in tandem's convention. MuJoCo's free-joint `qvel` is the body origin's
+//!   linear velocity in the world and the angular velocity in the body frame; the backend rotates
+//!   the first into B. After each `mj_step` it recomputes the kinematics (`mj_kinematics`) so that
+//!   body, site and geom poses (rays, external forces at the COM) are those of the new state;
+//!   contacts and their forces are those of the step just taken, as in rapier.
+//! - **External forces** ([`Simulator::add_force`]) go to `xfrc_applied` at the body's COM with
+//!   the moment of the force about it, for the next step only.
+//! - **Divergence**: a non-finite state, or MuJoCo's own bad-state warnings (on which it resets
+//!   the data), end the step with [`SimError::Diverged`].
+
+use crate::sim::{
+    BodyRef, FootContacts, RobotState, RodEnd, SimError, Simulator, WorldSpec, yaw_rotation,
+};
+use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase, MjtWarning};
+use nalgebra::{Isometry3, Matrix3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use std::cell::RefCell;
+use std::fmt::Write as _;
+use tandem_follower::model::{BodyJoint, Geom, Inertial, Joint, RobotModel, Shape};
+use tandem_follower::{Configuration, Vector12, Vector18};
+use tandem_shared::robot::{JOINT_COUNT, JOINT_NAMES, Leg};
+
+/// The integrator the backend writes into every world (see the module documentation).
+pub const INTEGRATOR: &str = "implicitfast";
+
+/// Iterations of MuJoCo's noslip post-processor, which makes dry friction hold.
+pub const NOSLIP_ITERATIONS: u32 = 10;
+
+/// Most robots one world can hold (one collision bit each, the world's bit aside).
+pub const MAX_ROBOTS: usize = 30;
+
+/// rapier's default collider friction, which static boxes have there.
+const RAPIER_DEFAULT_FRICTION: f64 = 0.5;
+
+/// The `<option>` element of a world: time step, gravity along −z, integrator, noslip.
+pub fn option_xml(dt: f64, gravity: f64) -> String {
+    format!(
+        "<option timestep=\"{dt}\" gravity=\"0 0 {}\" integrator=\"{INTEGRATOR}\" \
+         noslip_iterations=\"{NOSLIP_ITERATIONS}\"/>",
+        -gravity
+    )
+}
+
+/// The `<joint>` element of one hinge with its limits and dynamics.
+pub fn joint_xml(name: &str, joint: &Joint) -> String {
+    let a = joint.axis.into_inner();
+    format!(
+        "<joint name=\"{}\" type=\"hinge\" axis=\"{} {} {}\" limited=\"true\" range=\"{} {}\" \
+         armature=\"{}\" damping=\"{}\" frictionloss=\"{}\"/>",
+        escape(name),
+        a.x,
+        a.y,
+        a.z,
+        joint.range.0,
+        joint.range.1,
+        joint.armature,
+        joint.damping,
+        joint.friction_loss
+    )
+}
+
+/// What a geom is, for contact bookkeeping.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum GeomRole {
+    Floor,
+    Foot { robot: usize, leg: usize },
+    Body { robot: usize },
+    Other,
+}
+
+#[derive(Debug, Clone)]
+struct RobotIds {
+    trunk: usize,
+    qpos: usize,
+    dof: usize,
+    joint_qpos: [usize; JOINT_COUNT],
+    joint_dof: [usize; JOINT_COUNT],
+    actuators: [usize; JOINT_COUNT],
+    torque_limits: [f64; JOINT_COUNT],
+    torques: Vector12,
+}
+
+#[derive(Debug, Clone)]
+struct RodIds {
+    body: usize,
+    qpos: usize,
+    dof: usize,
+    half_length: f64,
+    /// (body1, anchor in body1, body2, anchor in body2) per spherical joint.
+    joints: Vec<(BodyRef, Vector3<f64>, BodyRef, Vector3<f64>)>,
+}
+
+/// What [`MujocoSim::lookup`] finds in a compiled world: geom roles, robots, rod.
+type Lookup = (Vec<GeomRole>, Vec<RobotIds>, Option<RodIds>);
+
+/// A MuJoCo world of Go2s, boxes and an optional rod.
+pub struct MujocoSim {
+    // Interior mutability only because mujoco-rs's `mj_ray` wrapper takes `&mut MjData`.
+    data: RefCell<MjData<Box<MjModel>>>,
+    mjcf: String,
+    dt: f64,
+    geom_roles: Vec<GeomRole>,
+    robots: Vec<RobotIds>,
+    rod: Option<RodIds>,
+    pending_forces: Vec<(BodyRef, Vector3<f64>, Vector3<f64>)>,
+    bad_state_warnings: i64,
+}
+
+impl std::fmt::Debug for MujocoSim {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MujocoSim")
+            .field("dt", &self.dt)
+            .field("robots", &self.robots.len())
+            .field("rod", &self.rod.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+fn build_error(e: impl std::fmt::Display) -> SimError {
+    SimError::Build(e.to_string())
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('"', "&quot;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+fn v3(v: &Vector3<f64>) -> String {
+    format!("{} {} {}", v.x, v.y, v.z)
+}
+
+fn quat(q: &UnitQuaternion<f64>) -> String {
+    format!("{} {} {} {}", q.w, q.i, q.j, q.k)
+}
+
+fn prefix(robot: usize) -> String {
+    format!("r{robot}/")
+}
+
+fn foot_leg(geom: &Geom) -> Option<Leg> {
+    Leg::ALL.into_iter().find(|l| geom.name == format!("{}_foot", l.prefix()))
+}
+
+/// The rod's initial pose, exactly as the rapier backend places it.
+fn rod_pose(spec: &WorldSpec) -> Result<Option<Isometry3<f64>>, SimError> {
+    let Some(rod) = &spec.rod else { return Ok(None) };
+    let robot = spec
+        .robots
+        .get(rod.robot)
+        .ok_or_else(|| SimError::Build("the rod's robot does not exist".into()))?;
+    let trunk = Isometry3::from_parts(
+        Translation3::from(robot.initial.position),
+        robot.initial.orientation,
+    );
+    let start = trunk * Point3::from(rod.mount);
+    let direction = rod
+        .direction
+        .try_normalize(1e-9)
+        .ok_or_else(|| SimError::Build("the rod direction is zero".into()))?;
+    let centre = start.coords + direction * (0.5 * rod.length);
+    let rotation =
+        UnitQuaternion::rotation_between(&Vector3::z(), &direction).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        });
+    Ok(Some(Isometry3::from_parts(Translation3::from(centre), rotation)))
+}
+
+/// Trunk inertial with the payload boxes folded in (parallel-axis theorem).
+fn trunk_inertial(trunk: &Inertial, payloads: &[crate::sim::PayloadSpec]) -> Inertial {
+    let mut parts = vec![(trunk.mass, trunk.com, trunk.inertia)];
+    for p in payloads {
+        let h = p.half_extents;
+        let k = p.mass / 3.0;
+        let box_inertia = Matrix3::from_diagonal(&Vector3::new(
+            k * (h.y * h.y + h.z * h.z),
+            k * (h.x * h.x + h.z * h.z),
+            k * (h.x * h.x + h.y * h.y),
+        ));
+        parts.push((p.mass, p.position, box_inertia));
+    }
+    let mass: f64 = parts.iter().map(|(m, _, _)| m).sum();
+    if mass <= 0.0 {
+        return *trunk;
+    }
+    let com = parts.iter().map(|(m, c, _)| c * *m).sum::<Vector3<f64>>() / mass;
+    let inertia = parts
+        .iter()
+        .map(|(m, c, i)| {
+            let d = c - com;
+            i + (Matrix3::identity() * d.dot(&d) - d * d.transpose()) * *m
+        })
+        .sum();
+    Inertial { mass, com, inertia }
+}
+
+fn inertial_xml(inertial: &Inertial) -> String {
+    let i = &inertial.inertia;
+    format!(
+        "<inertial pos=\"{}\" mass=\"{}\" fullinertia=\"{} {} {} {} {} {}\"/>",
+        v3(&inertial.com),
+        inertial.mass,
+        i[(0, 0)],
+        i[(1, 1)],
+        i[(2, 2)],
+        i[(0, 1)],
+        i[(0, 2)],
+        i[(1, 2)]
+    )
+}
+
+fn shape_xml(shape: &Shape) -> String {
+    match *shape {
+        Shape::Sphere { radius } => format!("type=\"sphere\" size=\"{radius}\""),
+        Shape::Box { half_extents: h } => format!("type=\"box\" size=\"{}\"", v3(&h)),
+        Shape::Cylinder { radius, half_length } => {
+            format!("type=\"cylinder\" size=\"{radius} {half_length}\"")
+        }
+        Shape::Capsule { radius, half_length } => {
+            format!("type=\"capsule\" size=\"{radius} {half_length}\"")
+        }
+    }
+}
+
+/// Collision bits of robot `r`: its own type bit, and affinity for the world and other robots.
+fn robot_collision_bits(r: usize, robots: usize) -> (u32, u32) {
+    let own = 1u32 << (r + 1);
+    let all_robots: u32 = (0..robots).map(|i| 1u32 << (i + 1)).sum();
+    (own, 1 | (all_robots & !own))
+}
+
+/// The MJCF text of a world (see the module documentation for what it contains and why).
+pub fn world_mjcf(spec: &WorldSpec) -> Result<String, SimError> {
+    if !(spec.dt > 0.0 && spec.dt <= 0.01) {
+        return Err(SimError::Build(format!("time step {} s is outside (0, 0.01]", spec.dt)));
+    }
+    if !(spec.gravity.is_finite() && spec.friction.is_finite() && spec.friction > 0.0) {
+        return Err(SimError::Build("gravity and friction must be finite, friction > 0".into()));
+    }
+    if spec.robots.len() > MAX_ROBOTS {
+        return Err(SimError::Build(format!(
+            "the MuJoCo backend holds at most {MAX_ROBOTS} robots, not {}",
+            spec.robots.len()
+        )));
+    }
+    let mu = spec.friction;
+    let mut x = String::new();
+    let _ = writeln!(x, "<mujoco model=\"tandem\">");
+    let _ = writeln!(x, "  <compiler angle=\"radian\" inertiafromgeom=\"false\"/>");
+    let _ = writeln!(x, "  {}", option_xml(spec.dt, spec.gravity));
+    let _ = writeln!(x, "  <worldbody>");
+    let _ = writeln!(
+        x,
+        "    <geom name=\"floor\" type=\"plane\" size=\"0 0 1\" friction=\"{mu} 0.005 0.0001\" \
+         condim=\"3\" contype=\"1\" conaffinity=\"0\"/>"
+    );
+    // As in rapier, a box has rapier's default friction and a pair the mean of the two; MuJoCo
+    // gets that for feet on boxes by giving the box the mean and priority.
+    let box_mu = 0.5 * (mu + RAPIER_DEFAULT_FRICTION);
+    for (i, b) in spec.boxes.iter().enumerate() {
+        let _ = writeln!(
+            x,
+            "    <geom name=\"box{i}\" type=\"box\" size=\"{}\" pos=\"{}\" quat=\"{}\" \
+             friction=\"{box_mu} 0.005 0.0001\" priority=\"1\" condim=\"3\" contype=\"1\" \
+             conaffinity=\"0\"/>",
+            v3(&b.half_extents),
+            v3(&b.position),
+            quat(&yaw_rotation(b.yaw))
+        );
+    }
+    // Rod mount sites per robot.
+    let mut mount_sites: Vec<Vec<(String, Vector3<f64>)>> = vec![Vec::new(); spec.robots.len()];
+    if let Some(rod) = &spec.rod {
+        mount_sites
+            .get_mut(rod.robot)
+            .ok_or_else(|| SimError::Build("the rod's robot does not exist".into()))?
+            .push(("rod_mount".into(), rod.mount));
+        if let RodEnd::Robot { robot, mount } = rod.end {
+            if robot == rod.robot {
+                return Err(SimError::Build("the rod joins a robot to itself".into()));
+            }
+            mount_sites
+                .get_mut(robot)
+                .ok_or_else(|| SimError::Build("the rod's far robot does not exist".into()))?
+                .push(("rod_end_mount".into(), mount));
+        }
+    }
+    for (r, sites) in mount_sites.iter().enumerate() {
+        write_robot(&mut x, r, spec, sites)?;
+    }
+    if let (Some(rod), Some(pose)) = (&spec.rod, rod_pose(spec)?) {
+        if !(rod.length > 0.0 && rod.radius > 0.0 && rod.mass > 0.0) {
+            return Err(SimError::Build("the rod needs a positive length, radius and mass".into()));
+        }
+        let half = 0.5 * rod.length;
+        let transverse = rod.mass * rod.length * rod.length / 12.0;
+        let _ = writeln!(
+            x,
+            "    <body name=\"rod\" pos=\"{}\" quat=\"{}\">",
+            v3(&pose.translation.vector),
+            quat(&pose.rotation)
+        );
+        let _ = writeln!(x, "      <freejoint name=\"rod/free\"/>");
+        let _ = writeln!(
+            x,
+            "      <inertial pos=\"0 0 0\" mass=\"{}\" diaginertia=\"{transverse} {transverse} {}\"/>",
+            rod.mass,
+            0.5 * rod.mass * rod.radius * rod.radius
+        );
+        let _ = writeln!(
+            x,
+            "      <geom name=\"rod\" type=\"capsule\" size=\"{} {half}\" contype=\"0\" \
+             conaffinity=\"0\"/>",
+            rod.radius
+        );
+        let _ = writeln!(x, "      <site name=\"rod/end0\" pos=\"0 0 {}\"/>", -half);
+        let _ = writeln!(x, "      <site name=\"rod/end1\" pos=\"0 0 {half}\"/>");
+        let _ = writeln!(x, "    </body>");
+    }
+    let _ = writeln!(x, "  </worldbody>");
+    let _ = writeln!(x, "  <actuator>");
+    for (r, robot) in spec.robots.iter().enumerate() {
+        let p = prefix(r);
+        for name in JOINT_NAMES {
+            let (_, joint) = robot
+                .model
+                .hinges()
+                .find(|(_, j)| j.name == name)
+                .ok_or_else(|| SimError::Build(format!("the model has no joint '{name}'")))?;
+            let limit = joint.torque_limit;
+            if !(limit.is_finite() && limit > 0.0) {
+                return Err(SimError::Build(format!("joint '{name}' has no torque limit")));
+            }
+            let _ = writeln!(
+                x,
+                "    <motor name=\"{}\" joint=\"{}\" gear=\"1\" ctrllimited=\"true\" \
+                 ctrlrange=\"{} {limit}\"/>",
+                escape(&format!("{p}{name}")),
+                escape(&format!("{p}{name}")),
+                -limit
+            );
+        }
+    }
+    let _ = writeln!(x, "  </actuator>");
+    if let Some(rod) = &spec.rod {
+        // A time constant of 2·dt: the stiffest MuJoCo keeps stable.
+        let solref = format!("{} 1", 2.0 * spec.dt);
+        let _ = writeln!(x, "  <equality>");
+        let _ = writeln!(
+            x,
+            "    <connect name=\"rod/joint0\" site1=\"rod/end0\" site2=\"{}rod_mount\" \
+             solref=\"{solref}\"/>",
+            prefix(rod.robot)
+        );
+        if let RodEnd::Robot { robot, .. } = rod.end {
+            let _ = writeln!(
+                x,
+                "    <connect name=\"rod/joint1\" site1=\"rod/end1\" site2=\"{}rod_end_mount\" \
+                 solref=\"{solref}\"/>",
+                prefix(robot)
+            );
+        }
+        let _ = writeln!(x, "  </equality>");
+    }
+    let _ = writeln!(x, "</mujoco>");
+    Ok(x)
+}
+
+fn write_robot(
+    x: &mut String,
+    r: usize,
+    spec: &WorldSpec,
+    sites: &[(String, Vector3<f64>)],
+) -> Result<(), SimError> {
+    let robot = &spec.robots[r];
+    let model: &RobotModel = &robot.model;
+    if model.bodies.is_empty() || model.bodies[0].parent.is_some() {
+        return Err(SimError::Build(format!("robot '{}': the model has no root body", robot.name)));
+    }
+    if !matches!(model.bodies[0].joint, BodyJoint::Free) {
+        return Err(SimError::Build(format!("robot '{}': the root is not free", robot.name)));
+    }
+    let (contype, conaffinity) = robot_collision_bits(r, spec.robots.len());
+    let collision = format!("contype=\"{contype}\" conaffinity=\"{conaffinity}\"");
+    let p = prefix(r);
+    let mu = spec.friction;
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); model.bodies.len()];
+    for (i, body) in model.bodies.iter().enumerate().skip(1) {
+        match body.parent {
+            Some(parent) if parent < i => children[parent].push(i),
+            _ => {
+                return Err(SimError::Build(format!(
+                    "robot '{}': body '{}' does not follow its parent",
+                    robot.name, body.name
+                )));
+            }
+        }
+    }
+    fn write_body(
+        x: &mut String,
+        i: usize,
+        depth: usize,
+        ctx: &BodyContext<'_>,
+        children: &[Vec<usize>],
+    ) -> Result<(), SimError> {
+        let body = &ctx.model.bodies[i];
+        let indent = "  ".repeat(depth + 2);
+        let (pos, orientation) = if i == 0 {
+            (ctx.initial.position, ctx.initial.orientation)
+        } else {
+            (body.position, body.orientation)
+        };
+        let _ = writeln!(
+            x,
+            "{indent}<body name=\"{}\" pos=\"{}\" quat=\"{}\">",
+            escape(&format!("{}{}", ctx.prefix, body.name)),
+            v3(&pos),
+            quat(&orientation)
+        );
+        match &body.joint {
+            BodyJoint::Free => {
+                if i != 0 {
+                    return Err(SimError::Build(format!(
+                        "body '{}': only the root may be free",
+                        body.name
+                    )));
+                }
+                let _ = writeln!(x, "{indent}  <freejoint name=\"{}root\"/>", ctx.prefix);
+            }
+            BodyJoint::Hinge(joint) => {
+                let _ = writeln!(
+                    x,
+                    "{indent}  {}",
+                    joint_xml(&format!("{}{}", ctx.prefix, joint.name), joint)
+                );
+            }
+        }
+        let inertial =
+            if i == 0 { trunk_inertial(&body.inertial, ctx.payloads) } else { body.inertial };
+        let _ = writeln!(x, "{indent}  {}", inertial_xml(&inertial));
+        for (g, geom) in body.geoms.iter().enumerate() {
+            let name = if geom.name.is_empty() {
+                format!("{}{}_geom{g}", ctx.prefix, body.name)
+            } else {
+                format!("{}{}", ctx.prefix, geom.name)
+            };
+            // Feet: the scenario's μ, MuJoCo's default (stiff) contact, sliding friction only.
+            let contact = if foot_leg(geom).is_some() {
+                format!("friction=\"{} 0.005 0.0001\" condim=\"3\"", ctx.mu)
+            } else {
+                let f = geom.contact.friction;
+                format!(
+                    "friction=\"{} {} {}\" condim=\"{}\"",
+                    f[0], f[1], f[2], geom.contact.condim
+                )
+            };
+            let _ = writeln!(
+                x,
+                "{indent}  <geom name=\"{}\" {} pos=\"{}\" quat=\"{}\" {contact} {}/>",
+                escape(&name),
+                shape_xml(&geom.shape),
+                v3(&geom.position),
+                quat(&geom.orientation),
+                ctx.collision
+            );
+        }
+        if i == 0 {
+            for (k, payload) in ctx.payloads.iter().enumerate() {
+                let _ = writeln!(
+                    x,
+                    "{indent}  <geom name=\"{}payload{k}\" type=\"box\" size=\"{}\" pos=\"{}\" {}/>",
+                    ctx.prefix,
+                    v3(&payload.half_extents),
+                    v3(&payload.position),
+                    ctx.collision
+                );
+            }
+            for (name, position) in ctx.sites {
+                let _ = writeln!(
+                    x,
+                    "{indent}  <site name=\"{}{name}\" pos=\"{}\"/>",
+                    ctx.prefix,
+                    v3(position)
+                );
+            }
+        }
+        for &c in &children[i] {
+            write_body(x, c, depth + 1, ctx, children)?;
+        }
+        let _ = writeln!(x, "{indent}</body>");
+        Ok(())
+    }
+    let ctx = BodyContext {
+        model,
+        initial: &robot.initial,
+        payloads: &robot.payloads,
+        sites,
+        prefix: &p,
+        mu,
+        collision: &collision,
+    };
+    write_body(x, 0, 0, &ctx, &children)
+}
+
+struct BodyContext<'a> {
+    model: &'a RobotModel,
+    initial: &'a Configuration,
+    payloads: &'a [crate::sim::PayloadSpec],
+    sites: &'a [(String, Vector3<f64>)],
+    prefix: &'a str,
+    mu: f64,
+    collision: &'a str,
+}
+
+fn id(model: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize, SimError> {
+    model
+        .name_to_id(kind, name)
+        .ok_or_else(|| SimError::Build(format!("the compiled world has no {kind:?} '{name}'")))
+}
+
+impl MujocoSim {
+    /// Builds the world.
+    pub fn new(spec: &WorldSpec) -> Result<Self, SimError> {
+        let mjcf = world_mjcf(spec)?;
+        let mut sim = Self::compile(mjcf)?;
+        let (roles, robots, rod) = sim.lookup(spec)?;
+        let data = sim.data.get_mut();
+        // The initial state: the trunk pose is the body's own (written at RobotSpec.initial),
+        // the joints come from RobotSpec.initial.
+        let qpos = data.qpos_mut();
+        for (ids, robot) in robots.iter().zip(&spec.robots) {
+            let c = &robot.initial;
+            qpos[ids.qpos..ids.qpos + 3].copy_from_slice(c.position.as_slice());
+            let q = c.orientation;
+            qpos[ids.qpos + 3..ids.qpos + 7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
+            for j in 0..JOINT_COUNT {
+                qpos[ids.joint_qpos[j]] = c.joints[j];
+            }
+        }
+        data.forward();
+        sim.geom_roles = roles;
+        sim.robots = robots;
+        sim.rod = rod;
+        sim.check_state()?;
+        Ok(sim)
+    }
+
+    /// Ids and addresses of what the world's MJCF named.
+    fn lookup(&self, spec: &WorldSpec) -> Result<Lookup, SimError> {
+        let data = self.data.borrow();
+        let model: &MjModel = data.model();
+        let ngeom = model.ngeom() as usize;
+        let mut roles = vec![GeomRole::Other; ngeom];
+        if let Some(floor) = model.name_to_id(MjtObjBase::mjOBJ_GEOM, "floor") {
+            roles[floor] = GeomRole::Floor;
+        }
+        let geom_body = model.geom_bodyid().to_vec();
+        let mut robots = Vec::with_capacity(spec.robots.len());
+        for (r, robot) in spec.robots.iter().enumerate() {
+            let p = prefix(r);
+            let trunk =
+                id(model, MjtObjBase::mjOBJ_BODY, &format!("{p}{}", robot.model.bodies[0].name))?;
+            let free = id(model, MjtObjBase::mjOBJ_JOINT, &format!("{p}root"))?;
+            let mut ids = RobotIds {
+                trunk,
+                qpos: model.jnt_qposadr()[free] as usize,
+                dof: model.jnt_dofadr()[free] as usize,
+                joint_qpos: [0; JOINT_COUNT],
+                joint_dof: [0; JOINT_COUNT],
+                actuators: [0; JOINT_COUNT],
+                torque_limits: [0.0; JOINT_COUNT],
+                torques: Vector12::zeros(),
+            };
+            for (j, name) in JOINT_NAMES.iter().enumerate() {
+                let joint = id(model, MjtObjBase::mjOBJ_JOINT, &format!("{p}{name}"))?;
+                ids.joint_qpos[j] = model.jnt_qposadr()[joint] as usize;
+                ids.joint_dof[j] = model.jnt_dofadr()[joint] as usize;
+                ids.actuators[j] = id(model, MjtObjBase::mjOBJ_ACTUATOR, &format!("{p}{name}"))?;
+                ids.torque_limits[j] = model.actuator_ctrlrange()[ids.actuators[j]][1];
+            }
+            // Every geom of the robot's bodies; feet by name.
+            let robot_bodies: Vec<usize> = robot
+                .model
+                .bodies
+                .iter()
+                .map(|b| id(model, MjtObjBase::mjOBJ_BODY, &format!("{p}{}", b.name)))
+                .collect::<Result<_, _>>()?;
+            for (g, body) in geom_body.iter().enumerate() {
+                if robot_bodies.contains(&(*body as usize)) {
+                    roles[g] = GeomRole::Body { robot: r };
+                }
+            }
+            for leg in Leg::ALL {
+                let foot = model
+                    .name_to_id(MjtObjBase::mjOBJ_GEOM, &format!("{p}{}_foot", leg.prefix()))
+                    .ok_or_else(|| {
+                        SimError::Build(format!("the model has no geom '{}_foot'", leg.prefix()))
+                    })?;
+                roles[foot] = GeomRole::Foot { robot: r, leg: leg.index() };
+            }
+            robots.push(ids);
+        }
+        let rod = match &spec.rod {
+            None => None,
+            Some(rod) => {
+                let body = id(model, MjtObjBase::mjOBJ_BODY, "rod")?;
+                let free = id(model, MjtObjBase::mjOBJ_JOINT, "rod/free")?;
+                let half = 0.5 * rod.length;
+                let mut joints = vec![(
+                    BodyRef::Trunk(rod.robot),
+                    rod.mount,
+                    BodyRef::Rod,
+                    Vector3::new(0.0, 0.0, -half),
+                )];
+                if let RodEnd::Robot { robot, mount } = rod.end {
+                    joints.push((
+                        BodyRef::Trunk(robot),
+                        mount,
+                        BodyRef::Rod,
+                        Vector3::new(0.0, 0.0, half),
+                    ));
+                }
+                Some(RodIds {
+                    body,
+                    qpos: model.jnt_qposadr()[free] as usize,
+                    dof: model.jnt_dofadr()[free] as usize,
+                    half_length: half,
+                    joints,
+                })
+            }
+        };
+        Ok((roles, robots, rod))
+    }
+
+    /// A world from hand-written MJCF, for tests of MuJoCo's joint dynamics (pendulums): it has
+    /// no robots and no rod; [`Self::joint_state`], [`Self::set_joint_state`] and
+    /// [`Self::set_joint_force`] reach its joints by name.
+    pub fn from_xml_for_tests(mjcf: &str) -> Result<Self, SimError> {
+        let mut sim = Self::compile(mjcf.to_string())?;
+        let data = sim.data.get_mut();
+        let ngeom = data.model().ngeom() as usize;
+        let mut roles = vec![GeomRole::Other; ngeom];
+        if let Some(floor) = data.model().name_to_id(MjtObjBase::mjOBJ_GEOM, "floor") {
+            roles[floor] = GeomRole::Floor;
+        }
+        data.forward();
+        sim.geom_roles = roles;
+        Ok(sim)
+    }
+
+    fn compile(mjcf: String) -> Result<Self, SimError> {
+        let model = MjModel::from_xml_string(&mjcf).map_err(build_error)?;
+        let dt = model.opt().timestep;
+        let data = MjData::new(Box::new(model));
+        Ok(Self {
+            data: RefCell::new(data),
+            mjcf,
+            dt,
+            geom_roles: Vec::new(),
+            robots: Vec::new(),
+            rod: None,
+            pending_forces: Vec::new(),
+            bad_state_warnings: 0,
+        })
+    }
+
+    /// The MJCF text the world was compiled from.
+    pub fn mjcf(&self) -> &str {
+        &self.mjcf
+    }
+
+    /// Total mass of the compiled world's bodies [kg] (a check on the generated inertials).
+    pub fn total_mass(&self) -> f64 {
+        self.data.borrow().model().body_mass().iter().sum()
+    }
+
+    /// Armature, damping and friction loss of a robot's joints as MuJoCo compiled them, in
+    /// tandem's joint order.
+    pub fn joint_dynamics(&self, robot: usize) -> [(f64, f64, f64); JOINT_COUNT] {
+        let data = self.data.borrow();
+        let model = data.model();
+        let ids = &self.robots[robot];
+        std::array::from_fn(|j| {
+            let d = ids.joint_dof[j];
+            (model.dof_armature()[d], model.dof_damping()[d], model.dof_frictionloss()[d])
+        })
+    }
+
+    /// `qpos` and `qvel` addresses of a joint; panics on an unknown name (test helpers).
+    fn joint_address(&self, name: &str) -> (usize, usize) {
+        let data = self.data.borrow();
+        let model = data.model();
+        let joint = model
+            .name_to_id(MjtObjBase::mjOBJ_JOINT, name)
+            .unwrap_or_else(|| panic!("no joint '{name}'"));
+        (model.jnt_qposadr()[joint] as usize, model.jnt_dofadr()[joint] as usize)
+    }
+
+    /// Angle and rate of a hinge (tests).
+    pub fn joint_state(&self, name: &str) -> (f64, f64) {
+        let (q, v) = self.joint_address(name);
+        let data = self.data.borrow();
+        (data.qpos()[q], data.qvel()[v])
+    }
+
+    /// Sets the angle and rate of a hinge (tests).
+    pub fn set_joint_state(&mut self, name: &str, angle: f64, rate: f64) {
+        let (q, v) = self.joint_address(name);
+        let data = self.data.get_mut();
+        data.qpos_mut()[q] = angle;
+        data.qvel_mut()[v] = rate;
+        data.forward();
+    }
+
+    /// Sets a generalized force on a hinge (`qfrc_applied`) for all following steps (tests).
+    pub fn set_joint_force(&mut self, name: &str, torque: f64) {
+        let (_, v) = self.joint_address(name);
+        self.data.get_mut().qfrc_applied_mut()[v] = torque;
+    }
+
+    fn free_pose(qpos: &[f64], a: usize) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::new(qpos[a], qpos[a + 1], qpos[a + 2]),
+            UnitQuaternion::from_quaternion(Quaternion::new(
+                qpos[a + 3],
+                qpos[a + 4],
+                qpos[a + 5],
+                qpos[a + 6],
+            )),
+        )
+    }
+
+    fn body_id(&self, body: BodyRef) -> usize {
+        match body {
+            BodyRef::Trunk(r) => self.robots[r].trunk,
+            BodyRef::Rod => self.rod.as_ref().expect("the world has a rod").body,
+        }
+    }
+
+    fn free_address(&self, body: BodyRef) -> (usize, usize) {
+        match body {
+            BodyRef::Trunk(r) => (self.robots[r].qpos, self.robots[r].dof),
+            BodyRef::Rod => {
+                let rod = self.rod.as_ref().expect("the world has a rod");
+                (rod.qpos, rod.dof)
+            }
+        }
+    }
+
+    /// Whether MuJoCo flagged a bad state (it resets the data when it does).
+    fn bad_state_count(data: &MjData<Box<MjModel>>) -> i64 {
+        let w = data.warning();
+        [MjtWarning::mjWARN_BADQPOS, MjtWarning::mjWARN_BADQVEL, MjtWarning::mjWARN_BADQACC]
+            .iter()
+            .map(|k| i64::from(w[*k as usize].number))
+            .sum()
+    }
+
+    fn check_state(&mut self) -> Result<(), SimError> {
+        let data = self.data.get_mut();
+        let time = data.time();
+        let bad = Self::bad_state_count(data);
+        if bad > self.bad_state_warnings {
+            self.bad_state_warnings = bad;
+            return Err(SimError::Diverged {
+                time,
+                what: "MuJoCo found a bad position, velocity or acceleration".into(),
+            });
+        }
+        if data.qpos().iter().chain(data.qvel()).any(|v| !v.is_finite()) {
+            return Err(SimError::Diverged { time, what: "the world's state".into() });
+        }
+        Ok(())
+    }
+}
+
+impl Simulator for MujocoSim {
+    fn backend(&self) -> &'static str {
+        "mujoco"
+    }
+
+    fn version(&self) -> String {
+        format!("mujoco {}", mujoco_rs::mujoco_version())
+    }
+
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    fn time(&self) -> f64 {
+        self.data.borrow().time()
+    }
+
+    fn robot_count(&self) -> usize {
+        self.robots.len()
+    }
+
+    fn robot_state(&self, robot: usize) -> RobotState {
+        let ids = &self.robots[robot];
+        let data = self.data.borrow();
+        let (qpos, qvel) = (data.qpos(), data.qvel());
+        let pose = Self::free_pose(qpos, ids.qpos);
+        let rotation = pose.rotation;
+        let d = ids.dof;
+        // MuJoCo's free joint: origin velocity in the world, angular velocity in the body.
+        let origin_velocity = Vector3::new(qvel[d], qvel[d + 1], qvel[d + 2]);
+        let omega_body = Vector3::new(qvel[d + 3], qvel[d + 4], qvel[d + 5]);
+        let mut nu = Vector18::zeros();
+        nu.fixed_rows_mut::<3>(0).copy_from(&(rotation.inverse() * origin_velocity));
+        nu.fixed_rows_mut::<3>(3).copy_from(&omega_body);
+        let mut joints = Vector12::zeros();
+        for j in 0..JOINT_COUNT {
+            joints[j] = qpos[ids.joint_qpos[j]];
+            nu[6 + j] = qvel[ids.joint_dof[j]];
+        }
+        RobotState {
+            config: Configuration {
+                position: pose.translation.vector,
+                orientation: rotation,
+                joints,
+            },
+            velocity: nu,
+        }
+    }
+
+    fn foot_contacts(&self, robot: usize) -> FootContacts {
+        let mut out = FootContacts::default();
+        let data = self.data.borrow();
+        for (i, c) in data.contact().iter().enumerate() {
+            if c.exclude != 0 || c.geom1 < 0 || c.geom2 < 0 {
+                continue;
+            }
+            let (g1, g2) = (c.geom1 as usize, c.geom2 as usize);
+            let (foot_is_geom2, leg) = match (self.geom_roles[g1], self.geom_roles[g2]) {
+                (GeomRole::Floor, GeomRole::Foot { robot: r, leg }) if r == robot => (true, leg),
+                (GeomRole::Foot { robot: r, leg }, GeomRole::Floor) if r == robot => (false, leg),
+                _ => continue,
+            };
+            // The normal (the frame's first row) points from geom1 to geom2, and the contact
+            // force pushes geom2 along it.
+            let f = data.contact_force(i);
+            let normal = Vector3::new(c.frame[0], c.frame[1], c.frame[2]);
+            let sign = if foot_is_geom2 { 1.0 } else { -1.0 };
+            out.in_contact[leg] = true;
+            out.force[leg] += normal * (sign * f[0]);
+        }
+        out
+    }
+
+    fn non_foot_ground_contact(&self, robot: usize) -> bool {
+        let data = self.data.borrow();
+        data.contact().iter().any(|c| {
+            if c.exclude != 0 || c.geom1 < 0 || c.geom2 < 0 {
+                return false;
+            }
+            matches!(
+                (self.geom_roles[c.geom1 as usize], self.geom_roles[c.geom2 as usize]),
+                (GeomRole::Floor, GeomRole::Body { robot: r }) | (GeomRole::Body { robot: r }, GeomRole::Floor)
+                    if r == robot
+            )
+        })
+    }
+
+    fn set_joint_torques(&mut self, robot: usize, torques: &Vector12) -> Vector12 {
+        let ids = &mut self.robots[robot];
+        for j in 0..JOINT_COUNT {
+            let tau = if torques[j].is_finite() { torques[j] } else { 0.0 };
+            let limit = ids.torque_limits[j];
+            ids.torques[j] = tau.clamp(-limit, limit);
+        }
+        ids.torques
+    }
+
+    fn add_force(&mut self, body: BodyRef, force: Vector3<f64>, point: Vector3<f64>) {
+        self.pending_forces.push((body, force, point));
+    }
+
+    fn body_pose(&self, body: BodyRef) -> Isometry3<f64> {
+        let (q, _) = self.free_address(body);
+        Self::free_pose(self.data.borrow().qpos(), q)
+    }
+
+    fn point_velocity(&self, body: BodyRef, point: Vector3<f64>) -> Vector3<f64> {
+        let (q, d) = self.free_address(body);
+        let data = self.data.borrow();
+        let pose = Self::free_pose(data.qpos(), q);
+        let qvel = data.qvel();
+        let v = Vector3::new(qvel[d], qvel[d + 1], qvel[d + 2]);
+        let w = pose.rotation * Vector3::new(qvel[d + 3], qvel[d + 4], qvel[d + 5]);
+        v + w.cross(&(point - pose.translation.vector))
+    }
+
+    fn cast_rays(
+        &self,
+        origin: Vector3<f64>,
+        directions: &[Vector3<f64>],
+        max_range: f64,
+        hits: &mut Vec<f64>,
+    ) {
+        // As in rapier: rays ignore the trunk nearest to the origin (the sensor's own housing).
+        let own_trunk = (0..self.robots.len())
+            .min_by(|a, b| {
+                let da = (self.body_pose(BodyRef::Trunk(*a)).translation.vector - origin).norm();
+                let db = (self.body_pose(BodyRef::Trunk(*b)).translation.vector - origin).norm();
+                da.total_cmp(&db)
+            })
+            .map(|r| self.robots[r].trunk);
+        let mut data = self.data.borrow_mut();
+        hits.clear();
+        let o = [origin.x, origin.y, origin.z];
+        for d in directions {
+            let (geom, distance) = data.ray(&o, &[d.x, d.y, d.z], None, true, own_trunk, None);
+            hits.push(match geom {
+                Some(_) if distance >= 0.0 && distance <= max_range => distance,
+                _ => f64::INFINITY,
+            });
+        }
+    }
+
+    fn rod_joint_gaps(&self) -> Vec<f64> {
+        let Some(rod) = &self.rod else { return Vec::new() };
+        rod.joints
+            .iter()
+            .map(|(b1, a1, b2, a2)| {
+                let p1 = self.body_pose(*b1) * Point3::from(*a1);
+                let p2 = self.body_pose(*b2) * Point3::from(*a2);
+                (p1 - p2).norm()
+            })
+            .collect()
+    }
+
+    fn rod_ends(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let rod = self.rod.as_ref()?;
+        let pose = self.body_pose(BodyRef::Rod);
+        let h = rod.half_length;
+        Some(((pose * Point3::new(0.0, 0.0, -h)).coords, (pose * Point3::new(0.0, 0.0, h)).coords))
+    }
+
+    fn step(&mut self) -> Result<(), SimError> {
+        let pending = std::mem::take(&mut self.pending_forces);
+        let targets: Vec<(usize, Vector3<f64>, Vector3<f64>)> =
+            pending.iter().map(|(b, f, p)| (self.body_id(*b), *f, *p)).collect();
+        let data = self.data.get_mut();
+        for ids in &self.robots {
+            for j in 0..JOINT_COUNT {
+                data.ctrl_mut()[ids.actuators[j]] = ids.torques[j];
+            }
+        }
+        let coms: Vec<Vector3<f64>> = targets
+            .iter()
+            .map(|(b, _, _)| {
+                let c = data.xipos()[*b];
+                Vector3::new(c[0], c[1], c[2])
+            })
+            .collect();
+        let xfrc = data.xfrc_applied_mut();
+        for w in xfrc.iter_mut() {
+            *w = [0.0; 6];
+        }
+        for ((b, force, point), com) in targets.iter().zip(coms) {
+            let moment = (point - com).cross(force);
+            let w = &mut xfrc[*b];
+            for k in 0..3 {
+                w[k] += force[k];
+                w[k + 3] += moment[k];
+            }
+        }
+        data.step();
+        // mj_step leaves poses at the state it started from: bring them to the new one.
+        data.kinematics();
+        self.check_state()
+    }
+}
