@@ -3,53 +3,19 @@
 //! certificate computed independently of the solver, the dynamics, yaw equivariance, in-place
 //! updates against fresh solvers, no allocation per solve, and replay of dumped problems.
 
-// A global allocator is an `unsafe impl`; it only counts and forwards to the system allocator.
-#![allow(unsafe_code)]
-
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::SolverStatus::Solved;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT};
 use nalgebra::{Matrix3, Rotation3, SMatrix, Vector3};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::PathBuf;
 use tandem_follower::Quadruped;
 use tandem_follower::mpc::{
     ConvexMpc, MpcFailure, MpcInput, MpcPlan, MpcProblem, MpcSettings, MpcState,
 };
 
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            ALLOCATIONS.with(|a| a.set(a.get() + 1));
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations_in(f: impl FnOnce()) -> usize {
-    ALLOCATIONS.with(|a| a.set(0));
-    COUNTING.with(|c| c.set(true));
-    f();
-    COUNTING.with(|c| c.set(false));
-    ALLOCATIONS.with(Cell::get)
-}
+#[path = "support/counting_allocator.rs"]
+mod counting_allocator;
+use counting_allocator::allocations_in;
 
 type Matrix12 = SMatrix<f64, 12, 12>;
 type Vector12 = SMatrix<f64, 12, 1>;

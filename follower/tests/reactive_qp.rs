@@ -2,16 +2,10 @@
 //! clarabel reference on random well-posed problems, the closed-form friction-cone projection
 //! against brute force, the special cases with known answers, and no allocation per GPGD solve.
 
-// The counting global allocator is an `unsafe impl`; it only counts and forwards to the system
-// allocator (as in `no_allocation.rs`).
-#![allow(unsafe_code)]
-
 mod common;
 
 use nalgebra::{Matrix6, SymmetricEigen, Vector3, Vector6};
 use proptest::prelude::*;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use tandem_follower::kinematics::{FootPoint, OperationalJacobian};
 use tandem_follower::reactive_qp::{
     ClarabelReference, FrictionCone, Gpgd, GpgdSettings, GpgdStatus, Matrix12, QpError, QpWeights,
@@ -19,38 +13,9 @@ use tandem_follower::reactive_qp::{
 };
 use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
 
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            ALLOCATIONS.with(|a| a.set(a.get() + 1));
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations_in(f: impl FnOnce()) -> usize {
-    ALLOCATIONS.with(|a| a.set(0));
-    COUNTING.with(|c| c.set(true));
-    f();
-    COUNTING.with(|c| c.set(false));
-    ALLOCATIONS.with(Cell::get)
-}
+#[path = "support/counting_allocator.rs"]
+mod counting_allocator;
+use counting_allocator::allocations_in;
 
 /// GPGD run to (near) machine precision, for comparisons.
 fn tight() -> GpgdSettings {
