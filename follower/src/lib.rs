@@ -1,25 +1,38 @@
 //! The follower: everything that runs on the follower robot.
 //!
-//! So far: the Go2 [`model`] (tandem's MJCF description and its parser), the fixed-size
-//! [`Quadruped`] built from it, its [`kinematics`] (feet, leg Jacobians and the paper's
-//! operational-space Jacobian J(q), Eq. 3-4) and [`dynamics`] (M(q) by CRBA, η(q, ν) and inverse
-//! dynamics by RNEA), over the [`spatial`] algebra they share; and the first locomotion modules:
-//! joint-signal [`filters`], the [`gait`] scheduler, [`swing`] trajectories, the [`footstep`]
-//! rule and the acceleration-limited [`base_planner`].
+//! - The robot: the Go2 [`model`] (tandem's MJCF description and its parser), the fixed-size
+//!   [`Quadruped`] built from it, its [`kinematics`] (feet, leg Jacobians and the paper's
+//!   operational-space Jacobian J(q), Eq. 3-4) and [`dynamics`] (M(q) by CRBA, η(q, ν) and
+//!   inverse dynamics by RNEA), over the [`spatial`] algebra they share.
+//! - Estimation: joint-signal [`filters`], the [`wrench`] estimator (paper Section II-C),
+//!   probabilistic [`contact`] detection (Bledt et al., ICRA 2018) and the Cheetah-3 Kalman
+//!   filter [`estimator`] of the trunk position, velocity and feet.
+//! - Locomotion: the [`gait`] scheduler, [`swing`] trajectories, the [`footstep`] rule, the
+//!   acceleration-limited [`base_planner`], ConvexMPC ([`mpc`]), the [`reactive_qp`] and
+//!   [`leg_control`].
+//! - The [`controller`] composing them into the control tick behind the robot and leader
+//!   [`port`]s, with every parameter in one [`config`].
 
 pub mod base_planner;
 pub mod cli;
+pub mod config;
+pub mod contact;
+pub mod controller;
 pub mod dynamics;
+pub mod estimator;
 pub mod filters;
 pub mod footstep;
 pub mod gait;
 pub mod kinematics;
+pub mod leg_control;
 pub mod model;
 pub mod mpc;
+pub mod port;
 mod quadruped;
 pub mod reactive_qp;
 pub mod report;
 pub mod spatial;
 pub mod swing;
+pub mod wrench;
 
 pub use quadruped::{Configuration, Matrix18, Quadruped, Vector12, Vector18};

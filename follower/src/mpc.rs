@@ -384,7 +384,8 @@ pub struct MpcPlan {
 }
 
 impl MpcPlan {
-    fn empty(horizon: usize, dt: f64) -> Self {
+    /// A plan of zero forces over `horizon` nodes of `dt` (unsolved), e.g. to preallocate.
+    pub fn empty(horizon: usize, dt: f64) -> Self {
         Self {
             dt,
             forces: vec![[Vector3::zeros(); LEG_COUNT]; horizon],

@@ -86,6 +86,10 @@ pub struct Link {
     pub inertia: RigidInertia,
     /// Reflected rotor inertia of the joint [kg·m²].
     pub armature: f64,
+    /// Viscous joint damping [N·m·s/rad] (passive: the motor must overcome it).
+    pub damping: f64,
+    /// Dry joint friction [N·m].
+    pub friction_loss: f64,
 }
 
 impl Link {
@@ -203,6 +207,8 @@ impl Quadruped {
                         body.inertial.inertia,
                     ),
                     armature: hinge.armature,
+                    damping: hinge.damping,
+                    friction_loss: hinge.friction_loss,
                 });
                 parent = index;
             }

@@ -83,40 +83,45 @@ impl CommandScript {
     pub fn parse(text: &str, origin: &str) -> Result<Self, ScriptError> {
         let file: ScriptFile = toml::from_str(text)
             .map_err(|source| ScriptError::Toml { origin: origin.to_string(), source })?;
+        let steps = file
+            .step
+            .iter()
+            .map(|s| Step {
+                at_s: s.at_s,
+                command: VelocityCommand { vx: s.vx_mps, vy: s.vy_mps, yaw_rate: s.yaw_rate_radps },
+            })
+            .collect();
+        Self::from_steps(steps, origin)
+    }
+
+    /// Validates steps given directly (e.g. a scenario's `[[robot.command]]`); `origin` names
+    /// them in errors.
+    pub fn from_steps(steps: Vec<Step>, origin: &str) -> Result<Self, ScriptError> {
         let invalid = |step: usize, problem: String| ScriptError::Invalid {
             origin: origin.to_string(),
             step,
             problem,
         };
-        if file.step.is_empty() {
+        if steps.is_empty() {
             return Err(invalid(1, "a script needs at least one [[step]]".into()));
         }
-        let mut steps: Vec<Step> = Vec::with_capacity(file.step.len());
-        for (i, s) in file.step.iter().enumerate() {
-            let command =
-                VelocityCommand { vx: s.vx_mps, vy: s.vy_mps, yaw_rate: s.yaw_rate_radps };
-            if !s.at_s.is_finite() || !command.is_finite() {
+        for (i, s) in steps.iter().enumerate() {
+            if !s.at_s.is_finite() || !s.command.is_finite() {
                 return Err(invalid(i + 1, "every value must be finite".into()));
             }
-            match steps.last() {
-                None if s.at_s != 0.0 => {
-                    return Err(invalid(
-                        1,
-                        format!("the first step must be at 0 s, not {} s", s.at_s),
-                    ));
-                }
-                Some(prev) if s.at_s <= prev.at_s => {
-                    return Err(invalid(
-                        i + 1,
-                        format!(
-                            "at_s = {} does not come after the previous step's {}",
-                            s.at_s, prev.at_s
-                        ),
-                    ));
-                }
-                _ => {}
+            if i == 0 && s.at_s != 0.0 {
+                return Err(invalid(1, format!("the first step must be at 0 s, not {} s", s.at_s)));
             }
-            steps.push(Step { at_s: s.at_s, command });
+            if i > 0 && s.at_s <= steps[i - 1].at_s {
+                return Err(invalid(
+                    i + 1,
+                    format!(
+                        "at_s = {} does not come after the previous step's {}",
+                        s.at_s,
+                        steps[i - 1].at_s
+                    ),
+                ));
+            }
         }
         Ok(Self { steps })
     }

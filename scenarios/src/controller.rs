@@ -1,30 +1,16 @@
-//! Controllers the runner can put on a simulated robot, behind the robot port: each reads what
-//! the robot's sensors report and writes joint commands. The compliant follower arrives in its
-//! own issue; until then a joint PD stand (the Go2 SDK's stand example, as motor-side PD) makes
-//! everything testable.
+//! Controllers the runner can put on a simulated robot, behind the robot port
+//! ([`tandem_follower::port`]): the follower's compliant controller, a joint PD stand (the Go2
+//! SDK's stand example, as motor-side PD) and motors off.
 
 use crate::scenario::{ControllerSpec, JointsSpec};
+use tandem_follower::config::FollowerConfig;
+use tandem_follower::controller::Follower;
 use tandem_follower::model::RobotModel;
+pub use tandem_follower::port::{Controller, JointReadings, LeaderInput, Sensors};
 use tandem_shared::command::JointCommand;
 
-/// What a controller sees of its robot at one tick.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct JointReadings {
-    /// Joint angles [rad].
-    pub position: [f64; 12],
-    /// Joint rates [rad/s].
-    pub velocity: [f64; 12],
-    /// Motor torques applied [N·m].
-    pub torque: [f64; 12],
-}
-
-/// A controller behind the robot port.
-pub trait Controller {
-    /// Ticks per second.
-    fn rate_hz(&self) -> f64;
-    /// One tick at time `t`: reads `joints`, writes `command`.
-    fn tick(&mut self, t: f64, joints: &JointReadings, command: &mut JointCommand);
-}
+/// The gait period tracking metrics average over when a controller has no gait [s].
+pub const DEFAULT_AVERAGING_S: f64 = 0.3;
 
 /// Joint PD towards a pose, executed by the motors; blends from the first reading to the
 /// target over `ramp_s`.
@@ -50,7 +36,8 @@ impl Controller for PdStand {
         self.rate_hz
     }
 
-    fn tick(&mut self, t: f64, joints: &JointReadings, command: &mut JointCommand) {
+    fn tick(&mut self, sensors: &Sensors, _leader: &LeaderInput, command: &mut JointCommand) {
+        let (t, joints) = (sensors.time_s, &sensors.joints);
         let (t0, q0) = *self.start.get_or_insert((t, joints.position));
         let blend = if self.ramp_s > 0.0 { ((t - t0) / self.ramp_s).clamp(0.0, 1.0) } else { 1.0 };
         for i in 0..12 {
@@ -72,7 +59,7 @@ impl Controller for Passive {
         100.0
     }
 
-    fn tick(&mut self, _t: f64, _joints: &JointReadings, command: &mut JointCommand) {
+    fn tick(&mut self, _sensors: &Sensors, _leader: &LeaderInput, command: &mut JointCommand) {
         *command = JointCommand::OFF;
     }
 }
@@ -92,9 +79,25 @@ pub fn resolve_joints(spec: &JointsSpec, model: &RobotModel) -> Result<[f64; 12]
     }
 }
 
+/// A controller built for a robot, with the period its velocity is averaged over in tracking
+/// metrics (its gait period).
+pub struct Built {
+    /// The controller.
+    pub controller: Box<dyn Controller>,
+    /// Averaging window of tracking metrics [s].
+    pub averaging_s: f64,
+}
+
 /// Builds the controller a scenario names for a robot.
-pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Box<dyn Controller>, String> {
-    Ok(match spec {
+pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Built, String> {
+    if let ControllerSpec::Follower { config } = spec {
+        let config = FollowerConfig::layered(&[("controller.config", config.clone())])
+            .map_err(|e| e.to_string())?;
+        let averaging_s = config.gait.period_s;
+        let follower = Follower::new(config, model).map_err(|e| e.to_string())?;
+        return Ok(Built { controller: Box::new(follower), averaging_s });
+    }
+    let controller: Box<dyn Controller> = match spec {
         ControllerSpec::PdStand { target, kp, kd, rate_hz, ramp_s } => {
             let target = resolve_joints(
                 target.as_ref().unwrap_or(&JointsSpec::Keyframe("stand".into())),
@@ -103,5 +106,7 @@ pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Box<dyn Contro
             Box::new(PdStand::new(target, *kp, *kd, *rate_hz, *ramp_s))
         }
         ControllerSpec::Passive => Box::new(Passive),
-    })
+        ControllerSpec::Follower { .. } => unreachable!("built above"),
+    };
+    Ok(Built { controller, averaging_s: DEFAULT_AVERAGING_S })
 }

@@ -2,7 +2,7 @@
 //!
 //! [`sim`] is the simulator port and [`rapier_backend`] its default backend; [`scenario`] reads
 //! scenario files; the runner drives robots through [`controller`]s, [`sensors`], the
-//! [`latency`] model, scripted [`forces`] and a [`hand`], scores them with [`metrics`] against
+//! [`latency`] model, scripted [`forces`] and a [`hand`], scores them with [`metrics`] and [`tracking`] against
 //! [`criterion`]s, and writes summaries, MCAP logs and [`plots`].
 
 pub mod catalog;
@@ -21,3 +21,4 @@ pub mod runner;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;
+pub mod tracking;

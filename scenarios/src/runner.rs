@@ -3,17 +3,18 @@
 //! and latency), applies scripted forces and the hand, and writes `summary.json`, `run.mcap`
 //! and plots (design.md interface 2).
 
-use crate::controller::{self, Controller, JointReadings};
+use crate::controller::{self, Controller, JointReadings, LeaderInput, Sensors};
 use crate::latency::LatencyLine;
 use crate::metrics::{Metrics, Stats};
 use crate::plots::{self, Series};
 use crate::random::Rng;
 use crate::rapier_backend::RapierSim;
 use crate::scenario::{Hand, JointsSpec, RodEnd as ScenarioRodEnd, Scenario, ScenarioError};
-use crate::sensors::{Gate, ImuSensor, LidarSensor};
+use crate::sensors::{Gate, ImuReading, ImuSensor, LidarSensor};
 use crate::sim::{
     BodyRef, PayloadSpec, RobotSpec, RodEnd, RodSpec, SimError, Simulator, WorldSpec, yaw_rotation,
 };
+use crate::tracking::{Tracking, TruthSample};
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -21,7 +22,8 @@ use std::sync::Arc;
 use std::time::Instant;
 use tandem_follower::model::RobotModel;
 use tandem_follower::{Configuration, Vector12};
-use tandem_shared::command::JointCommand;
+use tandem_leader::script::CommandScript;
+use tandem_shared::command::{JointCommand, VelocityCommand};
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{self as geo, PoseWithCovariance, TwistWithCovariance};
 use tandem_shared::msg::nav_msgs::Odometry;
@@ -175,6 +177,9 @@ struct RobotRun {
     command: JointCommand,
     latency: Option<LatencyLine<JointCommand>>,
     readings: JointReadings,
+    imu_reading: ImuReading,
+    script: Option<CommandScript>,
+    tracking: Tracking,
     applied_torques: Vector12,
     imu: ImuSensor,
     lidar: Option<(LidarSensor, Gate)>,
@@ -332,8 +337,10 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
         let scenario_robot = &scenario.robots[i];
         let topic = |t: &str| format!("/{}/{t}", spec.name);
         let truth = |t: &str| format!("/sim/{}/{t}", spec.name);
-        let controller =
-            controller::build(&scenario_robot.controller, &spec.model).expect("validated");
+        let built = controller::build(&scenario_robot.controller, &spec.model).expect("validated");
+        let controller = built.controller;
+        let mut imu = ImuSensor::new(site(&spec.model, "imu"), world.gravity);
+        imu.update(&sim.robot_state(i), dt);
         let lidar =
             scenario.sensors.lidar.as_ref().map(|l| {
                 (LidarSensor::new(site(&spec.model, "lidar"), l), Gate::new(l.rate_hz, dt))
@@ -358,8 +365,15 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                 .as_ref()
                 .map(|l| LatencyLine::new(l, dt, Rng::new(seed, 100 + i as u64))),
             readings: JointReadings::default(),
+            imu_reading: imu.reading().expect("updated"),
+            script: scenario_robot.command_script().map(|s| s.expect("validated")),
+            tracking: Tracking::new(
+                scenario.tracking_after_s(),
+                scenario.settle_s(),
+                built.averaging_s,
+            ),
             applied_torques: Vector12::zeros(),
-            imu: ImuSensor::new(site(&spec.model, "imu"), world.gravity),
+            imu,
             lidar,
             noise_rng: Rng::new(seed, 200 + i as u64),
             channels,
@@ -438,7 +452,12 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                 )?;
             }
             if robot.control_gate.fires(step) {
-                robot.controller.tick(t, &robot.readings, &mut robot.command);
+                let sensors = Sensors { time_s: t, joints: robot.readings, imu: robot.imu_reading };
+                let leader = robot
+                    .script
+                    .as_ref()
+                    .map_or(LeaderInput::NONE, |s| LeaderInput::fresh(s.command_at(t)));
+                robot.controller.tick(&sensors, &leader, &mut robot.command);
                 if !robot.command.is_finite() {
                     return Err(RunError::Controller {
                         robot: robot.name.clone(),
@@ -481,6 +500,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
             if let BodyRef::Trunk(r) = target {
                 let origin = sim.body_pose(*target).translation.vector;
                 robots[*r].external_force += force;
+                robots[*r].tracking.pushed(t, &force);
                 robots[*r].external_torque += (point.coords - origin).cross(&force);
             }
         }
@@ -506,6 +526,11 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                     r.angular_velocity + Vector3::from_fn(|_, _| noise.gyro_radps * rng.normal());
                 let accel = r.specific_force
                     + Vector3::from_fn(|_, _| noise.accelerometer_mps2 * rng.normal());
+                robot.imu_reading = ImuReading {
+                    orientation: r.orientation,
+                    angular_velocity: gyro,
+                    specific_force: accel,
+                };
                 log.write(
                     &robot.channels.imu,
                     nanos(t),
@@ -595,6 +620,18 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                     robot.lateral_speed.add(v.y.abs());
                     robot.foot_force.add(feet);
                 }
+                let command =
+                    robot.script.as_ref().map_or(VelocityCommand::STOP, |s| s.command_at(t));
+                robot.tracking.sample(
+                    &TruthSample {
+                        time_s: t,
+                        position: c.position,
+                        velocity: v,
+                        yaw: c.orientation.euler_angles().2,
+                        yaw_rate: state.world_angular_velocity().z,
+                    },
+                    command,
+                );
                 robot.plot_height.push((t, c.position.z));
                 robot.plot_vx.push((t, v.x));
                 robot.plot_vy.push((t, v.y));
@@ -657,6 +694,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
         metrics.set(format!("{p}speed_max_mps"), robot.speed.max());
         metrics.set(format!("{p}lateral_speed_max_mps"), robot.lateral_speed.max());
         metrics.set(format!("{p}foot_force_sum_mean_n"), robot.foot_force.mean());
+        robot.tracking.write(p, &mut metrics);
     }
     if world.rod.is_some() {
         metrics.set("rod_joint_gap_max_m", rod_gap.max());

@@ -6,6 +6,8 @@ use crate::criterion::PassCriterion;
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
+use tandem_leader::script::{CommandScript, Step};
+use tandem_shared::command::VelocityCommand;
 
 /// Why a scenario file was rejected.
 #[derive(Debug, thiserror::Error)]
@@ -130,9 +132,47 @@ pub struct Robot {
     pub joints: Option<JointsSpec>,
     /// The controller that drives it.
     pub controller: ControllerSpec,
+    /// The leader's velocity commands to this robot (`[[robot.command]]`); none: stand still.
+    #[serde(default)]
+    pub command: Vec<CommandStep>,
     /// Payloads fixed on the trunk.
     #[serde(default, rename = "payload")]
     pub payloads: Vec<Payload>,
+}
+
+/// One timed velocity command, held until the next (the leader script's format).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommandStep {
+    /// When it starts [s]; the first at 0, strictly increasing.
+    pub at_s: f64,
+    /// Forward velocity in the base frame [m/s].
+    #[serde(default)]
+    pub vx_mps: f64,
+    /// Leftward velocity [m/s].
+    #[serde(default)]
+    pub vy_mps: f64,
+    /// Yaw rate [rad/s].
+    #[serde(default)]
+    pub yaw_rate_radps: f64,
+}
+
+impl Robot {
+    /// The robot's command script (`None` without `[[robot.command]]`).
+    pub fn command_script(&self) -> Option<Result<CommandScript, String>> {
+        if self.command.is_empty() {
+            return None;
+        }
+        let steps = self
+            .command
+            .iter()
+            .map(|c| Step {
+                at_s: c.at_s,
+                command: VelocityCommand { vx: c.vx_mps, vy: c.vy_mps, yaw_rate: c.yaw_rate_radps },
+            })
+            .collect();
+        Some(CommandScript::from_steps(steps, "command").map_err(|e| e.to_string()))
+    }
 }
 
 fn default_model() -> String {
@@ -173,6 +213,13 @@ pub enum ControllerSpec {
     },
     /// No commands: the motors are off.
     Passive,
+    /// The follower's compliant controller, with `config` layered over its documented defaults
+    /// (`follower/follower.default.toml`); an unknown key is an error.
+    Follower {
+        /// Keys of the follower's configuration to change.
+        #[serde(default)]
+        config: toml::Table,
+    },
 }
 
 fn default_kp() -> f64 {
@@ -512,6 +559,8 @@ pub struct MetricSettings {
     /// Samples before this time are left out of averages and extremes [s]; default 1 s, or half
     /// the run when that is shorter.
     pub settle_s: Option<f64>,
+    /// Velocity-tracking metrics start at this time [s]; default the settle time.
+    pub tracking_after_s: Option<f64>,
 }
 
 impl Scenario {
@@ -547,6 +596,11 @@ impl Scenario {
     /// When metric sampling starts [s].
     pub fn settle_s(&self) -> f64 {
         self.metrics.settle_s.unwrap_or(f64::min(1.0, 0.5 * self.duration_s))
+    }
+
+    /// When velocity-tracking metrics start [s].
+    pub fn tracking_after_s(&self) -> f64 {
+        self.metrics.tracking_after_s.unwrap_or_else(|| self.settle_s())
     }
 
     /// Index of the robot with this name.
@@ -610,6 +664,9 @@ impl Scenario {
             }
             if self.robots[..i].iter().any(|o| o.name == r.name) {
                 return Err(self.invalid(key("name"), format!("'{}' is used twice", r.name)));
+            }
+            if let Some(Err(problem)) = r.command_script() {
+                return Err(self.invalid(key("command"), problem));
             }
             if !finite(&r.position_m) || !r.yaw_rad.is_finite() {
                 return Err(self.invalid(key("position_m"), "expected finite numbers"));
@@ -827,6 +884,14 @@ impl Scenario {
             return Err(self.invalid(
                 "metrics.settle_s",
                 format!("{settle} is out of range: expected 0 ≤ settle_s < duration_s"),
+            ));
+        }
+        if let Some(after) = self.metrics.tracking_after_s
+            && !(after >= 0.0 && after < self.duration_s)
+        {
+            return Err(self.invalid(
+                "metrics.tracking_after_s",
+                format!("{after} is out of range: expected 0 ≤ tracking_after_s < duration_s"),
             ));
         }
         let mut parsed = Vec::with_capacity(self.criteria.len());

@@ -5,7 +5,7 @@
 
 use crate::scenario::Lidar;
 use crate::sim::{RobotState, Simulator};
-use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Vector3};
 
 /// Fires every `n` physics steps: a sensor or controller rate on the simulation clock.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -30,16 +30,7 @@ impl Gate {
     }
 }
 
-/// One IMU sample.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ImuReading {
-    /// IMU frame to world.
-    pub orientation: UnitQuaternion<f64>,
-    /// Angular velocity in the IMU frame [rad/s].
-    pub angular_velocity: Vector3<f64>,
-    /// Specific force (acceleration minus gravity) in the IMU frame [m/s²].
-    pub specific_force: Vector3<f64>,
-}
+pub use tandem_follower::port::ImuReading;
 
 /// An IMU fixed to a trunk. Call [`ImuSensor::update`] every physics step: the acceleration is
 /// the one-step difference of the site's velocity.

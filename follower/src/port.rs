@@ -1,0 +1,102 @@
+//! The follower's two ports (design.md): what the robot reports and what the leader asks, and
+//! the [`Controller`] interface every robot controller offers behind them. The simulator, a
+//! simulated robot over Zenoh and the Go2 adapter all fill the same [`Sensors`].
+
+use nalgebra::{UnitQuaternion, Vector3};
+use tandem_shared::command::{JointCommand, VelocityCommand};
+
+/// The joint encoders and motor torque readings.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointReadings {
+    /// Joint angles [rad], in tandem's joint order.
+    pub position: [f64; 12],
+    /// Joint rates [rad/s].
+    pub velocity: [f64; 12],
+    /// Motor torques [N·m].
+    pub torque: [f64; 12],
+}
+
+/// One IMU sample, in the IMU's own frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuReading {
+    /// IMU frame to world (the IMU's attitude filter; its yaw drifts on hardware).
+    pub orientation: UnitQuaternion<f64>,
+    /// Angular velocity in the IMU frame [rad/s].
+    pub angular_velocity: Vector3<f64>,
+    /// Specific force (acceleration minus gravity) in the IMU frame [m/s²]: +g along z at rest.
+    pub specific_force: Vector3<f64>,
+}
+
+impl Default for ImuReading {
+    /// Level and at rest under standard gravity.
+    fn default() -> Self {
+        Self {
+            orientation: UnitQuaternion::identity(),
+            angular_velocity: Vector3::zeros(),
+            specific_force: Vector3::new(0.0, 0.0, 9.81),
+        }
+    }
+}
+
+/// Everything the robot port reports at one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Sensors {
+    /// Time of the readings on the robot's clock [s].
+    pub time_s: f64,
+    /// Joint encoders and torques.
+    pub joints: JointReadings,
+    /// The IMU.
+    pub imu: ImuReading,
+}
+
+impl Sensors {
+    /// The first reading that is not finite, named (`None` when all are finite).
+    pub fn non_finite(&self) -> Option<&'static str> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        let q = &self.imu.orientation;
+        if !self.time_s.is_finite() {
+            Some("time")
+        } else if !finite(&self.joints.position) {
+            Some("joint positions")
+        } else if !finite(&self.joints.velocity) {
+            Some("joint velocities")
+        } else if !finite(&self.joints.torque) {
+            Some("joint torques")
+        } else if !finite(q.coords.as_slice()) {
+            Some("IMU orientation")
+        } else if !finite(self.imu.angular_velocity.as_slice()) {
+            Some("IMU angular velocity")
+        } else if !finite(self.imu.specific_force.as_slice()) {
+            Some("IMU specific force")
+        } else {
+            None
+        }
+    }
+}
+
+/// What the leader port reports: the latest command and how old it is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LeaderInput {
+    /// The leader's velocity command in the follower's base frame.
+    pub command: VelocityCommand,
+    /// Seconds since the command arrived (0 in-process; infinite when none has).
+    pub age_s: f64,
+}
+
+impl LeaderInput {
+    /// A fresh command.
+    pub fn fresh(command: VelocityCommand) -> Self {
+        Self { command, age_s: 0.0 }
+    }
+
+    /// No leader: stand still.
+    pub const NONE: Self = Self { command: VelocityCommand::STOP, age_s: f64::INFINITY };
+}
+
+/// A controller behind the robot port: reads sensors and the leader, writes joint commands.
+pub trait Controller {
+    /// Ticks per second.
+    fn rate_hz(&self) -> f64;
+    /// One tick: reads `sensors` and `leader`, writes `command`, which must be finite.
+    fn tick(&mut self, sensors: &Sensors, leader: &LeaderInput, command: &mut JointCommand);
+}
