@@ -515,7 +515,7 @@ impl Follower {
             self.status.mpc_solves += 1;
             match self.mpc.solve(input) {
                 Ok(plan) => {
-                    self.pending_plan.clone_from(plan);
+                    self.pending_plan.copy_from(plan);
                     self.pending = Some((elapsed + cfg.mpc.delay_s, elapsed));
                 }
                 Err(_) => self.status.mpc_failures += 1,

@@ -396,6 +396,17 @@ impl MpcPlan {
         }
     }
 
+    /// Copies `other` into `self` reusing its storage (the derived `clone_from` would allocate):
+    /// how a plan is handed over without allocating.
+    pub fn copy_from(&mut self, other: &MpcPlan) {
+        self.dt = other.dt;
+        self.forces.clone_from(&other.forces);
+        self.states.clone_from(&other.states);
+        self.contact.clone_from(&other.contact);
+        self.status = other.status;
+        self.iterations = other.iterations;
+    }
+
     /// Index of the node whose forces apply `t_since_solve` seconds after the state the plan
     /// started from: ⌊t/Δt⌋, held at 0 before the start (and for NaN) and at the last node past
     /// the horizon.

@@ -1,0 +1,189 @@
+//! The follower's controller in closed loop with the rapier backend: the locomotion scenarios
+//! pass, the control tick allocates nothing (the MPC solve aside: clarabel's own allocation),
+//! a non-finite reading or a stale leader never reaches the motors as anything but a safe
+//! command.
+
+#[path = "../../follower/tests/support/counting_allocator.rs"]
+mod counting_allocator;
+
+use counting_allocator::allocations_in;
+use std::path::Path;
+use tandem_follower::Vector12;
+use tandem_follower::config::FollowerConfig;
+use tandem_follower::controller::Follower;
+use tandem_follower::port::{JointReadings, LeaderInput, Sensors};
+use tandem_scenarios::runner::{self, Backend, RunOptions};
+use tandem_scenarios::scenario::Scenario;
+use tandem_scenarios::sensors::ImuSensor;
+use tandem_scenarios::sim::Simulator;
+use tandem_shared::command::{JointCommand, VelocityCommand};
+
+/// The locomotion scenarios; each must pass on rapier.
+const LOCOMOTION: [&str; 5] =
+    ["trot-in-place", "walk-forward", "walk-lateral", "turn", "push-recovery"];
+
+#[test]
+fn locomotion_scenarios_pass_on_rapier() {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let mut failures = Vec::new();
+    for name in LOCOMOTION {
+        let scenario = Scenario::from_file(&cases.join(format!("{name}.toml"))).unwrap();
+        let out =
+            std::env::temp_dir().join(format!("tandem-follower-{}-{name}", std::process::id()));
+        let options = RunOptions {
+            backend: Backend::Rapier,
+            seed: None,
+            out_dir: out.clone(),
+            progress: false,
+        };
+        let summary = runner::run(&scenario, &options).unwrap();
+        if !summary.passed {
+            failures.push(format!("{name}: fell {} criteria {:?}", summary.fell, summary.criteria));
+        }
+        let _ = std::fs::remove_dir_all(out);
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// A Go2 in rapier with the follower on it, driven tick by tick.
+struct Loop {
+    sim: Box<dyn Simulator>,
+    imu: ImuSensor,
+    follower: Follower,
+    applied: Vector12,
+    command: JointCommand,
+    step: u64,
+}
+
+impl Loop {
+    fn new(config: FollowerConfig) -> Self {
+        let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+        let scenario = Scenario::from_file(&cases.join("trot-in-place.toml")).unwrap();
+        let world = runner::world_spec(&scenario).unwrap();
+        let sim = runner::build_simulator(Backend::Rapier, &world).unwrap();
+        let model = &world.robots[0].model;
+        let (_, site) = model.site("imu").unwrap();
+        let mut imu = ImuSensor::new(
+            nalgebra::Isometry3::from_parts(site.position.into(), site.orientation),
+            world.gravity,
+        );
+        imu.update(&sim.robot_state(0), world.dt);
+        Self {
+            follower: Follower::new(config, model).unwrap(),
+            sim,
+            imu,
+            applied: Vector12::zeros(),
+            command: JointCommand::OFF,
+            step: 0,
+        }
+    }
+
+    fn sensors(&self) -> Sensors {
+        let state = self.sim.robot_state(0);
+        Sensors {
+            time_s: self.step as f64 * self.sim.dt(),
+            joints: JointReadings {
+                position: state.config.joints.into(),
+                velocity: std::array::from_fn(|j| state.velocity[6 + j]),
+                torque: self.applied.into(),
+            },
+            imu: self.imu.reading().unwrap(),
+        }
+    }
+
+    /// Advances the physics by one control period with the current command.
+    fn advance(&mut self) {
+        for _ in 0..2 {
+            let state = self.sim.robot_state(0);
+            let q: [f64; 12] = state.config.joints.into();
+            let qd: [f64; 12] = std::array::from_fn(|j| state.velocity[6 + j]);
+            self.applied =
+                self.sim.set_joint_torques(0, &Vector12::from(self.command.torques(&q, &qd)));
+            self.sim.step().unwrap();
+            self.imu.update(&self.sim.robot_state(0), self.sim.dt());
+            self.step += 1;
+        }
+    }
+
+    fn tick(&mut self, sensors: &Sensors, leader: &LeaderInput) {
+        let mut command = self.command;
+        self.follower.step(sensors, leader, &mut command);
+        self.command = command;
+    }
+}
+
+#[test]
+fn the_control_tick_allocates_nothing_but_clarabel_does_in_a_solve() {
+    let mut lp = Loop::new(FollowerConfig::default());
+    assert!(allocations_in(|| drop(std::hint::black_box(vec![1u8; 16]))) > 0);
+    let leader = LeaderInput::fresh(VelocityCommand { vx: 0.3, vy: 0.0, yaw_rate: 0.2 });
+    let (mut plain, mut with_solve) = (0, 0);
+    // 2 s: standing, the start of the trot, walking and turning.
+    for k in 0..1000 {
+        let sensors = lp.sensors();
+        let solves = lp.follower.status().mpc_solves;
+        let count = allocations_in(|| lp.tick(&sensors, &leader));
+        if k >= 1 {
+            if lp.follower.status().mpc_solves > solves {
+                assert!(count <= 1, "tick {k} with an MPC solve allocated {count} times");
+                with_solve += 1;
+            } else {
+                assert_eq!(count, 0, "tick {k} allocated");
+                plain += 1;
+            }
+        }
+        lp.advance();
+    }
+    assert!(plain > 800 && with_solve > 50, "{plain} plain ticks, {with_solve} with a solve");
+    assert_eq!(lp.follower.status().fallbacks, 0);
+}
+
+#[test]
+fn a_non_finite_reading_gives_damping_and_the_loop_recovers() {
+    let mut lp = Loop::new(FollowerConfig::default());
+    let leader = LeaderInput::fresh(VelocityCommand::STOP);
+    for _ in 0..400 {
+        let sensors = lp.sensors();
+        lp.tick(&sensors, &leader);
+        lp.advance();
+    }
+    let mut bad = lp.sensors();
+    bad.joints.velocity[4] = f64::NAN;
+    lp.tick(&bad, &leader);
+    assert!(lp.command.is_finite());
+    assert_eq!(lp.command, tandem_follower::leg_control::damping(2.0));
+    assert_eq!(lp.follower.status().fallbacks, 1);
+    lp.advance();
+    for _ in 0..400 {
+        let sensors = lp.sensors();
+        lp.tick(&sensors, &leader);
+        assert!(lp.command.is_finite());
+        lp.advance();
+    }
+    assert_eq!(lp.follower.status().fallbacks, 1, "one bad reading, one fallback");
+    let height = lp.sim.robot_state(0).config.position.z;
+    assert!(height > 0.25, "still standing after the bad reading: {height}");
+}
+
+#[test]
+fn a_stale_leader_command_counts_as_a_stop() {
+    let config = FollowerConfig::default();
+    let timeout = config.control.command_timeout_s;
+    let mut fresh = Loop::new(config.clone());
+    let mut stale = Loop::new(config);
+    let walk = VelocityCommand { vx: 0.5, vy: 0.0, yaw_rate: 0.0 };
+    for _ in 0..1000 {
+        let sensors = fresh.sensors();
+        fresh.tick(&sensors, &LeaderInput::fresh(walk));
+        fresh.advance();
+        let sensors = stale.sensors();
+        stale.tick(&sensors, &LeaderInput { command: walk, age_s: timeout * 1.01 });
+        stale.advance();
+    }
+    let moved = |lp: &Loop| lp.sim.robot_state(0).config.position.x;
+    assert!(moved(&fresh) > 0.4, "the fresh command walks: {}", moved(&fresh));
+    assert!(moved(&stale).abs() < 0.1, "the stale one stands: {}", moved(&stale));
+    let reference = fresh.follower.status().reference_velocity.x;
+    assert!(reference > 0.4, "{reference}");
+    assert_eq!(stale.follower.status().reference_velocity.x, 0.0);
+}
