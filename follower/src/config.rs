@@ -178,6 +178,10 @@ pub struct MpcConfig {
     pub period_s: f64,
     /// Delay from a solve's state to its plan taking effect, simulated in lock-step runs [s].
     pub delay_s: f64,
+    /// Solve on a thread of its own (the robot) instead of in lock-step inside the tick.
+    pub thread: bool,
+    /// Folder where failing problems are saved for replay; empty: not saved.
+    pub dump_failures_to: String,
     /// Q: r, Φ, ṙ, ω (12).
     pub state_weights: [f64; 12],
     /// R on f − f_ref (x, y, z).
@@ -314,6 +318,8 @@ impl Default for FollowerConfig {
                 dt_s: 0.03,
                 period_s: 0.03,
                 delay_s: 0.0,
+                thread: false,
+                dump_failures_to: String::new(),
                 state_weights: [20.0, 20.0, 50.0, 1.0, 1.0, 10.0, 2.0, 2.0, 0.1, 0.05, 0.05, 0.3],
                 force_weights: [4e-5; 3],
                 friction: 0.4,
@@ -365,17 +371,18 @@ impl FollowerConfig {
             .map_err(|e| ConfigError::Parse { origin: origin.into(), message: e.to_string() })
     }
 
-    /// A `key=value` override (`gait.period_s=0.35`) as a one-key layer; the value is TOML.
+    /// A `key=value` override (`gait.period_s=0.35`) as a one-key layer.
     pub fn parse_override(text: &str) -> Result<toml::Table, ConfigError> {
         let bad =
             |problem: &str| ConfigError::Override { text: text.into(), problem: problem.into() };
         let (key, value) = text.split_once('=').ok_or_else(|| bad("expected key=value"))?;
+        // A TOML value (`0.35`, `[1.0, 2.0]`, `"trot"`), or else a bare word taken as a string
+        // (`gait.mode=stand`); its type is checked when the layers are merged.
         let value: toml::Value = format!("v = {}", value.trim())
             .parse::<toml::Table>()
             .ok()
             .and_then(|mut t| t.remove("v"))
-            .or_else(|| Some(toml::Value::String(value.trim().into())))
-            .ok_or_else(|| bad("the value is not TOML"))?;
+            .unwrap_or_else(|| toml::Value::String(value.trim().into()));
         let mut layer = value;
         let parts: Vec<&str> = key.trim().split('.').collect();
         if parts.iter().any(|p| p.is_empty()) {

@@ -7,9 +7,12 @@
 //!    [`crate::contact`] and position and velocity from the Kalman filter
 //!    ([`crate::estimator`]), which trusts a foot as much as its contact is detected;
 //! 3. the gait scheduler advances; the base planner turns the leader's command into r_d, ṙ_d;
-//! 4. every `mpc.period_s` of the robot's clock ConvexMPC is solved in lock-step (its plan takes
-//!    effect `mpc.delay_s` later, so a simulated run is deterministic and as slow as the machine
-//!    allows; on the robot the same solve runs on its own thread, see [`MpcPort`]);
+//! 4. every `mpc.period_s` of the robot's clock a ConvexMPC problem is made: with `mpc.thread`
+//!    off it is solved in lock-step inside the tick and its plan takes effect `mpc.delay_s`
+//!    later (a simulated run is then deterministic and as slow as the machine needs); with it
+//!    on it is posted to the [`MpcWorker`] thread and its plan is taken up when it arrives, as on
+//!    the robot. A failed solve keeps the last good plan and, with `mpc.dump_failures_to` set,
+//!    is saved for replay;
 //! 5. the reactive QP blends the MPC's forces with a feedback wrench on the base, under exact
 //!    friction cones;
 //! 6. stance legs realise those forces, swing legs follow their trajectories to the footsteps of
@@ -30,12 +33,14 @@ use crate::kinematics::{FootPoint, OperationalJacobian};
 use crate::leg_control::{self, LegState, LegTask};
 use crate::model::RobotModel;
 use crate::mpc::{ConvexMpc, MpcInput, MpcPlan, MpcSettings, MpcState};
+use crate::mpc_worker::{MpcWorker, dump_failure};
 use crate::port::{Controller, LeaderInput, Sensors};
 use crate::reactive_qp::{FrictionCone, Gpgd, GpgdSettings, QpWeights, ReactiveQp, wrench_map};
 use crate::swing::SwingTrajectory;
 use crate::wrench;
 use crate::{Configuration, Quadruped, Vector12, Vector18};
 use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector2, Vector3};
+use std::path::PathBuf;
 use tandem_shared::command::{JointCommand, VelocityCommand};
 use tandem_shared::robot::{LEG_COUNT, Leg};
 
@@ -60,7 +65,7 @@ pub struct FollowerStatus {
     pub ticks: u64,
     /// Ticks that ended in the damping fallback.
     pub fallbacks: u64,
-    /// MPC solves.
+    /// MPC problems made (solved in lock-step, or posted to the MPC thread).
     pub mpc_solves: u64,
     /// MPC solves that failed (the last good plan stayed).
     pub mpc_failures: u64,
@@ -80,11 +85,12 @@ pub struct FollowerStatus {
     pub foot_forces: [Vector3<f64>; LEG_COUNT],
 }
 
-/// Where the MPC's solves happen.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum MpcPort {
-    /// Inside the tick, every `mpc.period_s` of the robot clock (simulation).
-    LockStep,
+/// Where the MPC's solves happen (`mpc.thread`).
+enum MpcRunner {
+    /// Inside the tick; the plan waits in `pending` until its simulated delay has passed.
+    LockStep { mpc: Box<ConvexMpc>, pending: Option<(f64, f64)>, pending_plan: MpcPlan },
+    /// On its own thread.
+    Thread(MpcWorker),
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -106,12 +112,12 @@ pub struct Follower {
     contact: ContactDetector,
     gait: GaitScheduler,
     planner: BasePlanner,
-    mpc: ConvexMpc,
+    mpc_settings: MpcSettings,
+    mpc: MpcRunner,
+    dump_dir: Option<PathBuf>,
     mpc_input: MpcInput,
     plan: MpcPlan,
     plan_start_s: f64,
-    pending: Option<(f64, f64)>,
-    pending_plan: MpcPlan,
     next_mpc_s: f64,
     qp: Gpgd,
     qp_weights: QpWeights,
@@ -150,7 +156,16 @@ impl Follower {
         settings.force_weights = m.force_weights;
         settings.friction = m.friction;
         settings.max_normal_force = m.max_normal_force_n;
-        let mpc = ConvexMpc::new(settings)?;
+        let dump_dir = (!m.dump_failures_to.is_empty()).then(|| PathBuf::from(&m.dump_failures_to));
+        let mpc = if m.thread {
+            MpcRunner::Thread(MpcWorker::spawn(settings.clone(), dump_dir.clone())?)
+        } else {
+            MpcRunner::LockStep {
+                mpc: Box::new(ConvexMpc::new(settings.clone())?),
+                pending: None,
+                pending_plan: MpcPlan::empty(m.horizon, m.dt_s),
+            }
+        };
         let p = &config.planner;
         let k_b = if p.k_b > 0.0 {
             p.k_b
@@ -200,10 +215,10 @@ impl Follower {
             ),
             plan: MpcPlan::empty(horizon, m.dt_s),
             plan_start_s: 0.0,
-            pending: None,
-            pending_plan: MpcPlan::empty(horizon, m.dt_s),
             next_mpc_s: 0.0,
+            mpc_settings: settings,
             mpc,
+            dump_dir,
             qp: Gpgd::new(GpgdSettings {
                 max_iterations: q.max_iterations,
                 tolerance: q.tolerance,
@@ -513,26 +528,44 @@ impl Follower {
                 }
             }
             self.status.mpc_solves += 1;
-            match self.mpc.solve(input) {
-                Ok(plan) => {
-                    self.pending_plan.copy_from(plan);
-                    self.pending = Some((elapsed + cfg.mpc.delay_s, elapsed));
+            match &mut self.mpc {
+                MpcRunner::LockStep { mpc, pending, pending_plan } => match mpc.solve(input) {
+                    Ok(plan) => {
+                        pending_plan.copy_from(plan);
+                        *pending = Some((elapsed + cfg.mpc.delay_s, elapsed));
+                    }
+                    Err(_) => {
+                        self.status.mpc_failures += 1;
+                        dump_failure(mpc, input, &self.dump_dir, self.status.mpc_failures);
+                    }
+                },
+                MpcRunner::Thread(worker) => {
+                    worker.post(input, elapsed);
                 }
-                Err(_) => self.status.mpc_failures += 1,
             }
         }
-        if let Some((effective, solved)) = self.pending
-            && elapsed + 1e-9 >= effective
-        {
-            std::mem::swap(&mut self.plan, &mut self.pending_plan);
-            self.plan_start_s = solved;
-            self.pending = None;
+        match &mut self.mpc {
+            MpcRunner::LockStep { pending, pending_plan, .. } => {
+                if let Some((effective, solved)) = *pending
+                    && elapsed + 1e-9 >= effective
+                {
+                    std::mem::swap(&mut self.plan, pending_plan);
+                    self.plan_start_s = solved;
+                    *pending = None;
+                }
+            }
+            MpcRunner::Thread(worker) => {
+                if let Some(solved) = worker.take(&mut self.plan) {
+                    self.plan_start_s = solved;
+                }
+                self.status.mpc_failures = worker.failures();
+            }
         }
         let mpc_forces = *self.plan.forces_at(elapsed - self.plan_start_s);
 
         // 6. The reactive QP around a feedback wrench on the base.
         let q_cfg = &cfg.qp;
-        let mass = self.mpc.settings().mass;
+        let mass = self.mpc_settings.mass;
         let g = self.model.gravity;
         let com_target = Vector3::new(reference.position.x, reference.position.y, com_height);
         let velocity_target = Vector3::new(reference.velocity.x, reference.velocity.y, 0.0);
@@ -546,7 +579,7 @@ impl Follower {
         let attitude_error =
             (desired * Rotation3::from_matrix_unchecked(rotation).inverse()).scaled_axis();
         let omega_target = Vector3::new(0.0, 0.0, reference.yaw_rate);
-        let inertia_b = self.mpc.settings().inertia;
+        let inertia_b = self.mpc_settings.inertia;
         let moment_b = inertia_b
             * (Vector3::from(q_cfg.kp_angular)
                 .component_mul(&(rotation.transpose() * attitude_error))

@@ -8,7 +8,8 @@
 //!   probabilistic [`contact`] detection (Bledt et al., ICRA 2018) and the Cheetah-3 Kalman
 //!   filter [`estimator`] of the trunk position, velocity and feet.
 //! - Locomotion: the [`gait`] scheduler, [`swing`] trajectories, the [`footstep`] rule, the
-//!   acceleration-limited [`base_planner`], ConvexMPC ([`mpc`]), the [`reactive_qp`] and
+//!   acceleration-limited [`base_planner`], ConvexMPC ([`mpc`], in lock-step or on its own thread
+//!   with [`mpc_worker`]), the [`reactive_qp`] and
 //!   [`leg_control`].
 //! - The [`controller`] composing them into the control tick behind the robot and leader
 //!   [`port`]s, with every parameter in one [`config`].
@@ -27,6 +28,7 @@ pub mod kinematics;
 pub mod leg_control;
 pub mod model;
 pub mod mpc;
+pub mod mpc_worker;
 pub mod port;
 mod quadruped;
 pub mod reactive_qp;

@@ -187,3 +187,22 @@ fn a_stale_leader_command_counts_as_a_stop() {
     assert!(reference > 0.4, "{reference}");
     assert_eq!(stale.follower.status().reference_velocity.x, 0.0);
 }
+
+#[test]
+fn with_the_mpc_on_its_own_thread_the_tick_allocates_nothing_and_the_robot_walks() {
+    let layer = FollowerConfig::parse_override("mpc.thread=true").unwrap();
+    let mut lp = Loop::new(FollowerConfig::layered(&[("--set", layer)]).unwrap());
+    let leader = LeaderInput::fresh(VelocityCommand { vx: 0.3, vy: 0.0, yaw_rate: 0.0 });
+    for k in 0..1500 {
+        let sensors = lp.sensors();
+        let count = allocations_in(|| lp.tick(&sensors, &leader));
+        assert!(k == 0 || count == 0, "tick {k} allocated {count} times");
+        lp.advance();
+    }
+    let state = lp.sim.robot_state(0);
+    assert!(state.config.position.z > 0.25, "standing: {}", state.config.position.z);
+    assert!(state.config.position.x > 0.4, "walked: {}", state.config.position.x);
+    let status = lp.follower.status();
+    assert_eq!((status.fallbacks, status.mpc_failures), (0, 0));
+    assert!(status.mpc_solves > 90, "a problem every 30 ms: {}", status.mpc_solves);
+}
