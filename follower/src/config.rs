@@ -234,6 +234,69 @@ pub struct LegConfig {
     pub friction_compensation: f64,
 }
 
+/// The base-wrench estimator (paper Section II-C).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WrenchConfig {
+    /// Include the inertial term M(q)ν̇ (the paper leaves it out).
+    pub inertial_terms: bool,
+    /// Low-pass cutoff on the base wrench [Hz]; 0: unfiltered.
+    pub cutoff_hz: f64,
+    /// Take a tare while standing still before the gait starts.
+    pub tare: bool,
+}
+
+/// The admittance law (paper Eq. acc_admittance); a_max is the planner's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdmittanceConfig {
+    /// Move with the estimated external force.
+    pub enabled: bool,
+    /// μ in |F|max = μ N.
+    pub friction: f64,
+    /// Forces below this are ignored [N].
+    pub dead_band_n: f64,
+    /// Floor of |F|max [N].
+    pub min_max_force_n: f64,
+}
+
+/// TAPS and Algorithm 1 (paper Section IV); nominal period and height are the gait's and the
+/// control's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TapsConfig {
+    /// Adapt the gait period and base height.
+    pub enabled: bool,
+    /// h_min [m].
+    pub margin_min_m: f64,
+    /// h_nom [m].
+    pub margin_nominal_m: f64,
+    /// η⁺ [s/s].
+    pub period_rise: f64,
+    /// η⁻ [s/s].
+    pub period_fall: f64,
+    /// γ⁻ [m/s].
+    pub height_fall_mps: f64,
+    /// γ⁺ [m/s].
+    pub height_rise_mps: f64,
+    /// t_g,max [s].
+    pub period_max_s: f64,
+    /// Lowest base height [m].
+    pub height_min_m: f64,
+}
+
+/// A payload fixed on the trunk: it enters m, I and η instead of being read as a push.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadConfig {
+    /// Mass [kg]; 0: none.
+    pub mass_kg: f64,
+    /// Its centre in the trunk frame [m].
+    pub position_m: [f64; 3],
+    /// Half extents of its box, for its inertia [m].
+    pub half_extents_m: [f64; 3],
+}
+
 /// Every parameter of the follower's control tick.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -260,6 +323,14 @@ pub struct FollowerConfig {
     pub qp: QpConfig,
     /// Leg torques.
     pub leg: LegConfig,
+    /// Base-wrench estimator.
+    pub wrench: WrenchConfig,
+    /// Admittance law.
+    pub admittance: AdmittanceConfig,
+    /// TAPS and Algorithm 1.
+    pub taps: TapsConfig,
+    /// Payload on the trunk.
+    pub payload: PayloadConfig,
 }
 
 impl Default for FollowerConfig {
@@ -274,7 +345,7 @@ impl Default for FollowerConfig {
             filters: FilterConfig {
                 joint_position_hz: 0.0,
                 joint_velocity_hz: 0.0,
-                joint_torque_hz: 50.0,
+                joint_torque_hz: 0.0,
             },
             estimator: EstimatorConfig {
                 process_noise_position: 0.02,
@@ -343,6 +414,29 @@ impl Default for FollowerConfig {
                 joint_limit_stiffness: 100.0,
                 torque_limit_fraction: 1.0,
                 friction_compensation: 1.0,
+            },
+            wrench: WrenchConfig { inertial_terms: true, cutoff_hz: 5.0, tare: true },
+            admittance: AdmittanceConfig {
+                enabled: true,
+                friction: 0.4,
+                dead_band_n: 3.0,
+                min_max_force_n: 10.0,
+            },
+            taps: TapsConfig {
+                enabled: true,
+                margin_min_m: 0.0,
+                margin_nominal_m: 0.02,
+                period_rise: 0.5,
+                period_fall: 0.25,
+                height_fall_mps: 0.2,
+                height_rise_mps: 0.05,
+                period_max_s: 0.4,
+                height_min_m: 0.24,
+            },
+            payload: PayloadConfig {
+                mass_kg: 0.0,
+                position_m: [0.0, 0.0, 0.0],
+                half_extents_m: [0.1, 0.1, 0.05],
             },
         }
     }
@@ -554,6 +648,48 @@ impl FollowerConfig {
             (0.0..=1.0).contains(&l.friction_compensation),
             "leg.friction_compensation",
             "expected in [0, 1]",
+        )?;
+        let w = &self.wrench;
+        check(
+            non_negative(w.cutoff_hz) && w.cutoff_hz < nyquist,
+            "wrench.cutoff_hz",
+            "expected 0 (off) or a cutoff below half the control rate",
+        )?;
+        let a = &self.admittance;
+        check(positive(a.friction), "admittance.friction", "expected > 0")?;
+        check(non_negative(a.dead_band_n), "admittance.dead_band_n", "expected ≥ 0")?;
+        check(positive(a.min_max_force_n), "admittance.min_max_force_n", "expected > 0")?;
+        let t = &self.taps;
+        check(
+            t.margin_min_m.is_finite() && t.margin_nominal_m >= t.margin_min_m,
+            "taps.margin_nominal_m",
+            "expected margin_nominal_m ≥ margin_min_m",
+        )?;
+        for (x, key) in [
+            (t.period_rise, "taps.period_rise"),
+            (t.period_fall, "taps.period_fall"),
+            (t.height_fall_mps, "taps.height_fall_mps"),
+            (t.height_rise_mps, "taps.height_rise_mps"),
+        ] {
+            check(non_negative(x), key, "expected ≥ 0")?;
+        }
+        check(
+            t.period_max_s >= g.period_s && t.period_max_s <= 2.0,
+            "taps.period_max_s",
+            "expected gait.period_s ≤ period_max_s ≤ 2 s",
+        )?;
+        check(
+            t.height_min_m > 0.1 && t.height_min_m <= c.body_height_m,
+            "taps.height_min_m",
+            "expected 0.1 m < height_min_m ≤ control.body_height_m",
+        )?;
+        let p = &self.payload;
+        check(
+            non_negative(p.mass_kg)
+                && p.position_m.iter().all(|x| x.is_finite())
+                && p.half_extents_m.iter().all(|&h| positive(h)),
+            "payload",
+            "expected mass_kg ≥ 0, a finite position_m and half_extents_m > 0",
         )?;
         Ok(())
     }

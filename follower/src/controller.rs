@@ -22,6 +22,7 @@
 //! reference is the trunk origin's nominal height. After start-up a tick allocates nothing
 //! outside the MPC solve.
 
+use crate::admittance::{AdmittanceLaw, AdmittanceParams};
 use crate::base_planner::{BasePlanner, BasePlannerParams, PlannerInput};
 use crate::config::FollowerConfig;
 use crate::contact::{ContactDetector, ContactEstimate, ContactParams, LegContactInput};
@@ -34,12 +35,14 @@ use crate::leg_control::{self, LegState, LegTask};
 use crate::model::RobotModel;
 use crate::mpc::{ConvexMpc, MpcInput, MpcPlan, MpcSettings, MpcState};
 use crate::mpc_worker::{MpcWorker, dump_failure};
-use crate::port::{Controller, LeaderInput, Sensors};
+use crate::port::{Controller, LeaderInput, Sensors, Telemetry};
 use crate::reactive_qp::{FrictionCone, Gpgd, GpgdSettings, QpWeights, ReactiveQp, wrench_map};
+use crate::spatial::RigidInertia;
 use crate::swing::SwingTrajectory;
-use crate::wrench;
+use crate::taps::{self, Taps, TapsParams, TapsState};
+use crate::wrench::{WrenchEstimator, WrenchSettings};
 use crate::{Configuration, Quadruped, Vector12, Vector18};
-use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{Isometry3, Rotation2, Rotation3, UnitQuaternion, Vector2, Vector3};
 use std::path::PathBuf;
 use tandem_shared::command::{JointCommand, VelocityCommand};
 use tandem_shared::robot::{LEG_COUNT, Leg};
@@ -59,7 +62,7 @@ pub enum FollowerError {
 }
 
 /// Counters and the latest internal state, for telemetry and tests.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FollowerStatus {
     /// Ticks run.
     pub ticks: u64,
@@ -83,6 +86,12 @@ pub struct FollowerStatus {
     pub contact_probability: [f64; LEG_COUNT],
     /// The foot forces of the wrench estimator (G).
     pub foot_forces: [Vector3<f64>; LEG_COUNT],
+    /// The estimated external force on the base, filtered and tared (G) [N].
+    pub base_force: Vector3<f64>,
+    /// TAPS: margin, gait period and base height.
+    pub taps: TapsState,
+    /// The admittance acceleration K_f F̂_b (heading frame) [m/s²].
+    pub compliance_acceleration: Vector2<f64>,
 }
 
 /// Where the MPC's solves happen (`mpc.thread`).
@@ -98,6 +107,12 @@ struct SwingState {
     liftoff: Option<Vector3<f64>>,
     target: Vector3<f64>,
 }
+
+/// Leg joint angles (hip, thigh, calf) whose feet set the footstep rule's hip points [rad].
+const NOMINAL_LEG: [f64; 3] = [0.0, 0.9, -1.8];
+
+/// Seconds after start before the tare begins (the robot has landed and settled).
+const TARE_SETTLE_S: f64 = 0.2;
 
 /// The follower's controller.
 pub struct Follower {
@@ -122,7 +137,11 @@ pub struct Follower {
     qp: Gpgd,
     qp_weights: QpWeights,
     swings: [SwingState; LEG_COUNT],
-    previous_nu: Option<Vector18>,
+    wrench: WrenchEstimator,
+    admittance: AdmittanceLaw,
+    taps: Taps,
+    reach_limited: bool,
+    nominal_feet: [Vector3<f64>; LEG_COUNT],
     start_s: Option<f64>,
     status: FollowerStatus,
 }
@@ -137,9 +156,23 @@ impl Follower {
     /// A follower for the robot described by `model` (its IMU site must exist).
     pub fn new(config: FollowerConfig, model: &RobotModel) -> Result<Self, FollowerError> {
         config.validate()?;
-        let quadruped = Quadruped::from_model(model).map_err(|e| {
+        let mut quadruped = Quadruped::from_model(model).map_err(|e| {
             crate::config::ConfigError::Invalid { key: "model", problem: e.to_string() }
         })?;
+        // A declared payload is part of the trunk: the dynamics, the estimator and the MPC's
+        // mass carry it, so it is not read as an external force.
+        let payload = &config.payload;
+        if payload.mass_kg > 0.0 {
+            let [a, b, c] = payload.half_extents_m;
+            let m = payload.mass_kg;
+            let inertia = nalgebra::Matrix3::from_diagonal(&Vector3::new(
+                m / 3.0 * (b * b + c * c),
+                m / 3.0 * (a * a + c * c),
+                m / 3.0 * (a * a + b * b),
+            ));
+            quadruped.base_inertia +=
+                RigidInertia::from_com(m, Vector3::from(payload.position_m), inertia);
+        }
         let imu_in_base = model
             .site("imu")
             .map(|(_, s)| Isometry3::from_parts(s.position.into(), s.orientation))
@@ -197,6 +230,19 @@ impl Follower {
             threshold: k.threshold,
         });
         let q = &config.qp;
+        let t = &config.taps;
+        let taps_params = TapsParams {
+            margin_min_m: t.margin_min_m,
+            margin_nominal_m: t.margin_nominal_m,
+            period_rise: t.period_rise,
+            period_fall: t.period_fall,
+            height_fall_mps: t.height_fall_mps,
+            height_rise_mps: t.height_rise_mps,
+            period_nominal_s: config.gait.period_s,
+            period_max_s: t.period_max_s,
+            height_nominal_m: config.control.body_height_m,
+            height_min_m: t.height_min_m,
+        };
         let horizon = m.horizon;
         Ok(Self {
             dt: 1.0 / rate,
@@ -226,9 +272,44 @@ impl Follower {
             }),
             qp_weights: QpWeights::diagonal(q.wrench_weights, q.force_weight, q.mpc_weight),
             swings: [SwingState { liftoff: None, target: Vector3::zeros() }; LEG_COUNT],
-            previous_nu: None,
+            wrench: WrenchEstimator::new(
+                WrenchSettings {
+                    inertial_terms: config.wrench.inertial_terms,
+                    cutoff_hz: config.wrench.cutoff_hz,
+                },
+                rate,
+            )?,
+            admittance: AdmittanceLaw {
+                params: AdmittanceParams {
+                    max_acceleration: Vector2::from(config.planner.max_acceleration_mps2),
+                    friction: config.admittance.friction,
+                    dead_band_n: config.admittance.dead_band_n,
+                    min_max_force_n: config.admittance.min_max_force_n,
+                },
+            },
+            taps: Taps::new(taps_params),
+            reach_limited: false,
+            nominal_feet: Leg::ALL.map(|leg| {
+                let foot = quadruped.foot_position(leg, &Vector3::from(NOMINAL_LEG));
+                Vector3::new(foot.x, foot.y, 0.0)
+            }),
             start_s: None,
-            status: FollowerStatus::default(),
+            status: FollowerStatus {
+                ticks: 0,
+                fallbacks: 0,
+                mpc_solves: 0,
+                mpc_failures: 0,
+                qp_unconverged: 0,
+                position: Vector3::zeros(),
+                velocity: Vector3::zeros(),
+                reference_velocity: Vector2::zeros(),
+                stance: [true; LEG_COUNT],
+                contact_probability: [0.0; LEG_COUNT],
+                foot_forces: [Vector3::zeros(); LEG_COUNT],
+                base_force: Vector3::zeros(),
+                taps: *Taps::new(taps_params).state(),
+                compliance_acceleration: Vector2::zeros(),
+            },
             model: quadruped,
             config,
         })
@@ -347,8 +428,6 @@ impl Follower {
         nu.fixed_rows_mut::<3>(0).copy_from(&(rotation.transpose() * previous.velocity));
         nu.fixed_rows_mut::<3>(3).copy_from(&omega_b);
         nu.fixed_rows_mut::<12>(6).copy_from(&qd_v);
-        let nu_dot = self.previous_nu.map_or(Vector18::zeros(), |p| (nu - p) / dt);
-        self.previous_nu = Some(nu);
         let mass_matrix = self.model.mass_matrix(&config);
         let bias = self.model.nonlinear_effects(&config, &nu);
         let gravity = self.model.gravity_forces(&config);
@@ -356,12 +435,26 @@ impl Follower {
         // friction.
         let net_torque: [f64; 12] =
             std::array::from_fn(|j| tau[j] - leg_control::passive_torque(&self.model, j, qd[j]));
-        let Ok(external) = wrench::external_wrench(&jac, &mass_matrix, &bias, &nu_dot, &net_torque)
-        else {
+        // The tare: a still stand before the gait starts, after the landing has settled.
+        let taring = cfg.wrench.tare
+            && elapsed >= TARE_SETTLE_S
+            && elapsed < cfg.gait.start_after_s
+            && self.gait.mode() == GaitMode::Stand;
+        let Ok(wrench) = self.wrench.update(
+            &jac,
+            &mass_matrix,
+            &bias,
+            &nu,
+            &net_torque,
+            &rotation,
+            &acceleration,
+            dt,
+            taring,
+        ) else {
             return false;
         };
-        let foot_forces: [Vector3<f64>; LEG_COUNT] =
-            std::array::from_fn(|i| external.fixed_rows::<3>(6 + 3 * i).into());
+        let wrench = *wrench;
+        let foot_forces = wrench.feet;
 
         // 3. Gait, contact detection, then the estimator with feet trusted by contact.
         if elapsed >= cfg.gait.start_after_s && cfg.gait.mode == "trot" {
@@ -426,25 +519,47 @@ impl Follower {
         if self.status.ticks == 1 {
             self.planner.reset(com.xy(), Vector2::zeros(), orientation.euler_angles().2);
         }
+        // The admittance term K_f F̂_b (paper Eq. acc_admittance) in the heading frame, once the
+        // tare is taken.
+        let heading = Rotation2::new(self.planner.reference().yaw);
+        let total_normal: f64 = foot_forces.iter().map(|f| f.z).sum();
+        let compliance = if cfg.admittance.enabled && elapsed >= cfg.gait.start_after_s {
+            self.admittance
+                .acceleration(&(heading.inverse() * wrench.base_force.xy()), total_normal)
+        } else {
+            Vector2::zeros()
+        };
         let reference = *self.planner.step(
             &PlannerInput {
                 velocity_command: Vector2::new(command_in.vx, command_in.vy),
                 yaw_rate_command: command_in.yaw_rate,
-                extra_acceleration: Vector2::zeros(),
+                extra_acceleration: compliance,
                 estimated_velocity: com_velocity.xy(),
             },
             dt,
         );
+        // TAPS and Algorithm 1: the margin of the COM in the polygon of the estimated feet.
+        let taps = if cfg.taps.enabled {
+            let feet_xy = estimate.feet.map(|f| f.xy());
+            let polygon = taps::polygon(&feet_xy, self.gait.stance_fraction());
+            let state =
+                *self.taps.update(taps::margin(&polygon, &com.xy()), self.reach_limited, dt);
+            self.gait.set_period(state.period_s);
+            state
+        } else {
+            *self.taps.state()
+        };
         // The measured yaw, unwrapped to lie within half a turn of the reference.
         let yaw_measured = orientation.euler_angles().2;
         let tau_turn = std::f64::consts::TAU;
         let yaw = yaw_measured + tau_turn * ((reference.yaw - yaw_measured) / tau_turn).round();
-        let body_height = cfg.control.body_height_m;
+        let body_height = if cfg.taps.enabled { taps.height_m } else { cfg.control.body_height_m };
         let com_height = body_height + com_b.z;
 
         // 4. Footsteps and swing targets.
         let (_, swing_duration) = self.gait.durations();
         let mut tasks = [LegTask::Stance(Vector3::zeros()); LEG_COUNT];
+        let mut reach_limited = false;
         for leg in Leg::ALL {
             let i = leg.index();
             let swing = &mut self.swings[i];
@@ -459,7 +574,11 @@ impl Follower {
                     // turns a lag behind the reference into footsteps that pull, measured to
                     // destabilise the trot).
                     let base_td = com.xy() + reference.velocity * remaining;
-                    let hip_b = self.model.hip_position(leg);
+                    // The footstep rule's "hip" is where the foot stands under the leg: the hip
+                    // joint plus the thigh's sideways offset (the foot's position at the stand
+                    // pose); the hip joint itself sits 9.5 cm further in and makes a narrow,
+                    // roll-unstable trot.
+                    let hip_b = self.nominal_feet[i];
                     let hip_td = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw_td)
                         * Vector3::new(hip_b.x, hip_b.y, 0.0);
                     let hip_velocity = estimate.velocity + omega.cross(&(rotation * hip_b));
@@ -484,6 +603,7 @@ impl Follower {
                         },
                     );
                     swing.target = step.position;
+                    reach_limited |= step.reach_limited;
                     let trajectory = SwingTrajectory {
                         start: liftoff,
                         end: step.position,
@@ -498,6 +618,8 @@ impl Follower {
                 }
             }
         }
+
+        self.reach_limited = reach_limited;
 
         // 5. ConvexMPC in lock-step with the robot clock.
         if elapsed + 1e-9 >= self.next_mpc_s {
@@ -650,6 +772,9 @@ impl Follower {
         self.status.stance = stance;
         self.status.contact_probability = detected.probability;
         self.status.foot_forces = foot_forces;
+        self.status.base_force = wrench.base_force;
+        self.status.taps = taps;
+        self.status.compliance_acceleration = compliance;
         true
     }
 }
@@ -661,6 +786,18 @@ impl Controller for Follower {
 
     fn tick(&mut self, sensors: &Sensors, leader: &LeaderInput, command: &mut JointCommand) {
         self.step(sensors, leader, command);
+    }
+
+    fn telemetry(&self) -> Option<Telemetry> {
+        let s = &self.status;
+        Some(Telemetry {
+            base_force: s.base_force,
+            target_height_m: s.taps.height_m,
+            gait_period_s: self.gait.period_s(),
+            stability_margin_m: s.taps.margin_m,
+            obstacle_distance_m: f64::INFINITY,
+            velocity: s.velocity,
+        })
     }
 }
 

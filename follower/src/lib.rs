@@ -14,6 +14,7 @@
 //! - The [`controller`] composing them into the control tick behind the robot and leader
 //!   [`port`]s, with every parameter in one [`config`].
 
+pub mod admittance;
 pub mod base_planner;
 pub mod cli;
 pub mod config;
@@ -35,6 +36,7 @@ pub mod reactive_qp;
 pub mod report;
 pub mod spatial;
 pub mod swing;
+pub mod taps;
 pub mod wrench;
 
 pub use quadruped::{Configuration, Matrix18, Quadruped, Vector12, Vector18};

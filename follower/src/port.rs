@@ -93,10 +93,33 @@ impl LeaderInput {
     pub const NONE: Self = Self { command: VelocityCommand::STOP, age_s: f64::INFINITY };
 }
 
+/// What a controller reports about itself after a tick, for logs, plots and metrics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Telemetry {
+    /// The estimated external force on the base (G) [N].
+    pub base_force: Vector3<f64>,
+    /// The base height it aims for [m].
+    pub target_height_m: f64,
+    /// The gait period in force [s].
+    pub gait_period_s: f64,
+    /// The stability margin (TAPS) [m].
+    pub stability_margin_m: f64,
+    /// Distance to the nearest obstacle the CBF sees (infinite when none) [m].
+    pub obstacle_distance_m: f64,
+    /// The estimated trunk velocity (G) [m/s].
+    pub velocity: Vector3<f64>,
+}
+
 /// A controller behind the robot port: reads sensors and the leader, writes joint commands.
 pub trait Controller {
     /// Ticks per second.
     fn rate_hz(&self) -> f64;
     /// One tick: reads `sensors` and `leader`, writes `command`, which must be finite.
     fn tick(&mut self, sensors: &Sensors, leader: &LeaderInput, command: &mut JointCommand);
+    /// A LiDAR cloud in the LiDAR's frame, taken at `time_s` (ignored by default).
+    fn lidar(&mut self, _time_s: f64, _points: &[[f32; 3]]) {}
+    /// The controller's own state after its last tick (none by default).
+    fn telemetry(&self) -> Option<Telemetry> {
+        None
+    }
 }

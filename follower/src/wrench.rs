@@ -11,8 +11,11 @@
 //! inertial forces otherwise read as tens of newtons, swing feet up to 175 N), so it is an input
 //! here: pass ν̇ = 0 for the paper's form.
 
+use crate::filters::{Butterworth2, CutoffError};
 use crate::kinematics::{OperationalJacobian, SingularLeg};
 use crate::quadruped::{Matrix18, Vector18};
+use nalgebra::{Matrix3, Vector3, Vector6};
+use tandem_shared::robot::LEG_COUNT;
 
 /// F̂_e of the module doc, from the actuated torques τ (12), η(q, ν), M(q) and ν̇.
 pub fn external_wrench(
@@ -27,6 +30,126 @@ pub fn external_wrench(
         generalized[6 + j] += tau;
     }
     Ok(-jacobian.solve_transpose(&generalized)?)
+}
+
+/// How the estimator runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WrenchSettings {
+    /// Include M(q)ν̇ (ν̇ by backward difference); false is the paper's form.
+    pub inertial_terms: bool,
+    /// Butterworth cutoff on the base wrench [Hz]; 0: unfiltered.
+    pub cutoff_hz: f64,
+}
+
+/// One estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WrenchEstimate {
+    /// F̂_b's force, filtered and tared, in G [N].
+    pub base_force: Vector3<f64>,
+    /// F̂_b's moment about the trunk origin, filtered and tared, in B [N·m].
+    pub base_moment: Vector3<f64>,
+    /// F̂_c: the ground reaction at each foot, unfiltered (the contact detector wants it fast),
+    /// in G [N].
+    pub feet: [Vector3<f64>; LEG_COUNT],
+}
+
+/// The estimator of the module doc with a low-pass on the base wrench and a tare: the mean base
+/// wrench over a still stand, which a model that is not exactly the robot leaves behind
+/// (the paper's Fig. 10 shows such a pre-load), is subtracted from then on (in B, where a model
+/// error is fixed).
+#[derive(Debug, Clone)]
+pub struct WrenchEstimator {
+    settings: WrenchSettings,
+    filter: Option<Butterworth2<6>>,
+    previous_nu: Option<Vector18>,
+    tare_sum: Vector6<f64>,
+    tare_samples: u32,
+    tare: Vector6<f64>,
+    estimate: WrenchEstimate,
+}
+
+impl WrenchEstimator {
+    /// An estimator updated at `rate_hz`.
+    pub fn new(settings: WrenchSettings, rate_hz: f64) -> Result<Self, CutoffError> {
+        let filter = if settings.cutoff_hz > 0.0 {
+            Some(Butterworth2::new(settings.cutoff_hz, rate_hz)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            settings,
+            filter,
+            previous_nu: None,
+            tare_sum: Vector6::zeros(),
+            tare_samples: 0,
+            tare: Vector6::zeros(),
+            estimate: WrenchEstimate::default(),
+        })
+    }
+
+    /// The latest estimate.
+    pub fn estimate(&self) -> &WrenchEstimate {
+        &self.estimate
+    }
+
+    /// The tare in force (base force and moment in B).
+    pub fn tare(&self) -> &Vector6<f64> {
+        &self.tare
+    }
+
+    /// One update at (q, ν) with the torque reaching the links, `dt` after the last; `rotation`
+    /// is R (B to G) and `base_acceleration` the trunk origin's measured acceleration in G (the
+    /// IMU's): the base's linear part of ν̇ comes from it, v̇_B = Rᵀ a − ω_B × v_B, because a
+    /// difference of the estimated velocity lags and a 15 kg trunk turns every m/s² of error
+    /// into 15 N; the angular and joint parts are backward differences. With `taring` the raw
+    /// base wrench joins the tare's mean.
+    #[allow(clippy::too_many_arguments)]
+    pub fn update(
+        &mut self,
+        jacobian: &OperationalJacobian,
+        mass_matrix: &Matrix18,
+        bias: &Vector18,
+        nu: &Vector18,
+        torques: &[f64; 12],
+        rotation: &Matrix3<f64>,
+        base_acceleration: &Vector3<f64>,
+        dt: f64,
+        taring: bool,
+    ) -> Result<&WrenchEstimate, SingularLeg> {
+        let nu_dot = match self.previous_nu {
+            Some(previous) if self.settings.inertial_terms => {
+                let mut nu_dot = (nu - previous) / dt;
+                let v_b: Vector3<f64> = nu.fixed_rows::<3>(0).into();
+                let omega_b: Vector3<f64> = nu.fixed_rows::<3>(3).into();
+                nu_dot
+                    .fixed_rows_mut::<3>(0)
+                    .copy_from(&(rotation.transpose() * base_acceleration - omega_b.cross(&v_b)));
+                nu_dot
+            }
+            _ => Vector18::zeros(),
+        };
+        self.previous_nu = Some(*nu);
+        let raw = external_wrench(jacobian, mass_matrix, bias, &nu_dot, torques)?;
+        let mut base: Vector6<f64> = raw.fixed_rows::<6>(0).into();
+        if taring {
+            self.tare_sum += base;
+            self.tare_samples += 1;
+            self.tare = self.tare_sum / f64::from(self.tare_samples);
+        }
+        base -= self.tare;
+        if let Some(filter) = &mut self.filter {
+            let input: [f64; 6] = base.into();
+            let mut output = [0.0; 6];
+            filter.filter(&input, &mut output);
+            base = Vector6::from(output);
+        }
+        self.estimate = WrenchEstimate {
+            base_force: rotation * Vector3::new(base[0], base[1], base[2]),
+            base_moment: Vector3::new(base[3], base[4], base[5]),
+            feet: std::array::from_fn(|i| raw.fixed_rows::<3>(6 + 3 * i).into()),
+        };
+        Ok(&self.estimate)
+    }
 }
 
 #[cfg(test)]

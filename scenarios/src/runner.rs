@@ -167,6 +167,8 @@ struct Channels {
     odometry: Channel<Odometry>,
     contacts: Channel<tandem_msgs::FootContacts>,
     wrench: Channel<geo::WrenchStamped>,
+    estimated_wrench: Channel<geo::WrenchStamped>,
+    follower_state: Channel<Scalars>,
 }
 
 struct RobotRun {
@@ -197,6 +199,8 @@ struct RobotRun {
     plot_vx: Vec<(f64, f64)>,
     plot_vy: Vec<(f64, f64)>,
     plot_force: [Vec<(f64, f64)>; 3],
+    plot_estimated_force: [Vec<(f64, f64)>; 3],
+    plot_target_height: Vec<(f64, f64)>,
     plot_feet: Vec<(f64, f64)>,
 }
 
@@ -219,6 +223,10 @@ fn quat(q: &nalgebra::UnitQuaternion<f64>) -> geo::Quaternion {
 fn nanos(t: f64) -> u64 {
     (t * 1e9).round() as u64
 }
+
+/// Names of the `follower_state` scalars.
+const FOLLOWER_STATE: [&str; 4] =
+    ["target_height_m", "gait_period_s", "stability_margin_m", "obstacle_distance_m"];
 
 /// Builds the world a scenario describes.
 pub fn world_spec(scenario: &Scenario) -> Result<WorldSpec, ScenarioError> {
@@ -353,6 +361,8 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
             odometry: log.channel(&truth("odometry"))?,
             contacts: log.channel(&truth("foot_contacts"))?,
             wrench: log.channel(&truth("external_wrench"))?,
+            estimated_wrench: log.channel(&topic("estimated_wrench"))?,
+            follower_state: log.channel(&topic("follower_state"))?,
         };
         robots.push(RobotRun {
             name: spec.name.clone(),
@@ -389,6 +399,8 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
             plot_vx: Vec::new(),
             plot_vy: Vec::new(),
             plot_force: [Vec::new(), Vec::new(), Vec::new()],
+            plot_estimated_force: [Vec::new(), Vec::new(), Vec::new()],
+            plot_target_height: Vec::new(),
             plot_feet: Vec::new(),
         });
     }
@@ -632,6 +644,38 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                     },
                     command,
                 );
+                if let Some(telemetry) = robot.controller.telemetry() {
+                    robot.tracking.observe(t, &telemetry, &robot.external_force);
+                    log.write(
+                        &robot.channels.estimated_wrench,
+                        nanos(t),
+                        &geo::WrenchStamped {
+                            header: frame(t, "world"),
+                            wrench: geo::Wrench {
+                                force: vec3(&telemetry.base_force),
+                                torque: vec3(&Vector3::zeros()),
+                            },
+                        },
+                    )?;
+                    log.write(
+                        &robot.channels.follower_state,
+                        nanos(t),
+                        &Scalars {
+                            header: stamp(t),
+                            name: FOLLOWER_STATE.iter().map(|s| s.to_string()).collect(),
+                            value: vec![
+                                telemetry.target_height_m,
+                                telemetry.gait_period_s,
+                                telemetry.stability_margin_m,
+                                telemetry.obstacle_distance_m.min(f64::MAX),
+                            ],
+                        },
+                    )?;
+                    for k in 0..3 {
+                        robot.plot_estimated_force[k].push((t, telemetry.base_force[k]));
+                    }
+                    robot.plot_target_height.push((t, telemetry.target_height_m));
+                }
                 robot.plot_height.push((t, c.position.z));
                 robot.plot_vx.push((t, v.x));
                 robot.plot_vy.push((t, v.y));
@@ -760,7 +804,13 @@ fn write_plots(
             &path,
             &format!("{}: trunk", robot.name),
             &[
-                ("height [m]", vec![Series::new("z", &robot.plot_height)]),
+                (
+                    "height [m]",
+                    vec![
+                        Series::new("z", &robot.plot_height),
+                        Series::new("z target", &robot.plot_target_height),
+                    ],
+                ),
                 (
                     "velocity [m/s]",
                     vec![Series::new("v_x", &robot.plot_vx), Series::new("v_y", &robot.plot_vy)],
@@ -779,6 +829,14 @@ fn write_plots(
                         Series::new("F_x", &robot.plot_force[0]),
                         Series::new("F_y", &robot.plot_force[1]),
                         Series::new("F_z", &robot.plot_force[2]),
+                    ],
+                ),
+                (
+                    "estimated external force [N]",
+                    vec![
+                        Series::new("F̂_x", &robot.plot_estimated_force[0]),
+                        Series::new("F̂_y", &robot.plot_estimated_force[1]),
+                        Series::new("F̂_z", &robot.plot_estimated_force[2]),
                     ],
                 ),
                 (

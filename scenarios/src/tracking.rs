@@ -9,14 +9,25 @@
 //!   settle time.
 //! - `max_push_velocity_mps`: the largest trunk speed along a push's horizontal direction, from
 //!   the push's start to one second after it ends (absent without pushes).
+//!
+//! From a controller's telemetry (the follower's), from `tracking_after_s` on:
+//! - `force_rmse_xy_n`, `force_rmse_z_n`: RMS error of its estimated external force on the trunk
+//!   against the scripted force applied there, horizontally (vector norm) and vertically;
+//! - `force_rmse_m_n`: the same along m̂ = (x̂ + ŷ)/√2 (the paper's push-pull direction);
+//! - `height_adaptation_outside_push_m`: the largest change of its target base height from the
+//!   first one, outside the windows from a push's start to two seconds after it;
+//! - `min_obstacle_distance_m`: the smallest distance to an obstacle its CBF saw.
 
 use crate::metrics::{Metrics, Stats};
 use nalgebra::{Rotation2, Vector2, Vector3};
 use std::collections::VecDeque;
+use tandem_follower::port::Telemetry;
 use tandem_shared::command::VelocityCommand;
 
 /// How long after a push its effect is still attributed to it [s].
 const PUSH_EFFECT_S: f64 = 1.0;
+/// How long after a push a height adaptation is expected [s].
+const PUSH_RECOVERY_S: f64 = 2.0;
 
 /// One ground-truth sample of a robot.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,6 +58,14 @@ pub struct Tracking {
     drift: Stats,
     push: Option<(Vector2<f64>, f64)>,
     push_velocity: Stats,
+    last_push_s: Option<f64>,
+    force_xy: Stats,
+    force_z: Stats,
+    force_m: Stats,
+    nominal_height: Option<f64>,
+    height_outside_push: Stats,
+    obstacle: Stats,
+    telemetry: bool,
 }
 
 impl Tracking {
@@ -64,6 +83,14 @@ impl Tracking {
             drift: Stats::default(),
             push: None,
             push_velocity: Stats::default(),
+            last_push_s: None,
+            force_xy: Stats::default(),
+            force_z: Stats::default(),
+            force_m: Stats::default(),
+            nominal_height: None,
+            height_outside_push: Stats::default(),
+            obstacle: Stats::default(),
+            telemetry: false,
         }
     }
 
@@ -72,6 +99,27 @@ impl Tracking {
         let horizontal = force.xy();
         if horizontal.norm() > 0.0 {
             self.push = Some((horizontal.normalize(), time_s + PUSH_EFFECT_S));
+            self.last_push_s = Some(time_s);
+        }
+    }
+
+    /// Adds a controller's telemetry at `time_s` with the scripted force on the trunk then.
+    pub fn observe(&mut self, time_s: f64, telemetry: &Telemetry, applied: &Vector3<f64>) {
+        self.telemetry = true;
+        let nominal = *self.nominal_height.get_or_insert(telemetry.target_height_m);
+        let pushed = self.last_push_s.is_some_and(|p| time_s - p <= PUSH_RECOVERY_S);
+        if time_s < self.after_s {
+            return;
+        }
+        let error = telemetry.base_force - applied;
+        self.force_xy.add(error.xy().norm());
+        self.force_z.add(error.z);
+        self.force_m.add(error.xy().dot(&Vector2::new(1.0, 1.0).normalize()));
+        if !pushed {
+            self.height_outside_push.add((telemetry.target_height_m - nominal).abs());
+        }
+        if telemetry.obstacle_distance_m.is_finite() {
+            self.obstacle.add(telemetry.obstacle_distance_m);
         }
     }
 
@@ -117,6 +165,18 @@ impl Tracking {
         metrics.set(format!("{prefix}base_drift_m"), self.drift.max());
         if self.push_velocity.max().is_some() {
             metrics.set(format!("{prefix}max_push_velocity_mps"), self.push_velocity.max());
+        }
+        if self.telemetry {
+            metrics.set(format!("{prefix}force_rmse_xy_n"), self.force_xy.rms());
+            metrics.set(format!("{prefix}force_rmse_z_n"), self.force_z.rms());
+            metrics.set(format!("{prefix}force_rmse_m_n"), self.force_m.rms());
+            metrics.set(
+                format!("{prefix}height_adaptation_outside_push_m"),
+                self.height_outside_push.max().or(Some(0.0)),
+            );
+            if self.obstacle.min().is_some() {
+                metrics.set(format!("{prefix}min_obstacle_distance_m"), self.obstacle.min());
+            }
         }
     }
 }

@@ -185,7 +185,9 @@ fn a_stale_leader_command_counts_as_a_stop() {
     assert!(moved(&stale).abs() < 0.1, "the stale one stands: {}", moved(&stale));
     let reference = fresh.follower.status().reference_velocity.x;
     assert!(reference > 0.4, "{reference}");
-    assert_eq!(stale.follower.status().reference_velocity.x, 0.0);
+    // Only the admittance term (estimator noise inside the dead band, mostly) moves it.
+    let stale_reference = stale.follower.status().reference_velocity.x;
+    assert!(stale_reference.abs() < 0.05, "{stale_reference}");
 }
 
 #[test]
