@@ -11,11 +11,14 @@
 //!   acceleration-limited [`base_planner`], ConvexMPC ([`mpc`], in lock-step or on its own thread
 //!   with [`mpc_worker`]), the [`reactive_qp`] and
 //!   [`leg_control`].
+//! - Compliance: the [`cbf`] collision-avoidance filter (paper Section II-F: the nearest LiDAR
+//!   point ahead, the 1-D leader-follower barrier and its closed-form QP).
 //! - The [`controller`] composing them into the control tick behind the robot and leader
 //!   [`port`]s, with every parameter in one [`config`].
 
 pub mod admittance;
 pub mod base_planner;
+pub mod cbf;
 pub mod cli;
 pub mod config;
 pub mod contact;
