@@ -107,6 +107,13 @@ impl BasePlanner {
         };
     }
 
+    /// The tracking part of the commanded acceleration, K_b (v_cmd − ṙ_d) in B (the heading
+    /// frame of the desired yaw): the caller adds the admittance and CBF terms to it.
+    pub fn tracking_acceleration(&self, velocity_command: &Vector2<f64>) -> Vector2<f64> {
+        let r = &self.reference;
+        (velocity_command - Rotation2::new(r.yaw).inverse() * r.velocity) * self.params.k_b
+    }
+
     /// One tick of `dt` seconds.
     pub fn step(&mut self, input: &PlannerInput, dt: f64) -> &BaseReference {
         let p = &self.params;

@@ -285,6 +285,30 @@ pub struct TapsConfig {
     pub height_min_m: f64,
 }
 
+/// Collision avoidance with the leader (paper Section II-F); a_max is the planner's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CbfConfig {
+    /// Filter the base acceleration through the barrier.
+    pub enabled: bool,
+    /// α [1/s].
+    pub alpha: f64,
+    /// T_h [s].
+    pub horizon_s: f64,
+    /// δ_CBF [m].
+    pub margin_m: f64,
+    /// Crop box in the trunk frame: x from, x to, |y| up to, z from, z to [m].
+    pub crop_m: [f64; 5],
+    /// Half extents of the trunk's own box, cut from the cloud [m].
+    pub trunk_half_extents_m: [f64; 3],
+    /// The rod's segment in the trunk frame, mount then far end ([] without a rod) [m].
+    pub rod_m: Vec<[f64; 3]>,
+    /// Radius around the rod's segment cut from the cloud (the rod, the hand holding it) [m].
+    pub rod_radius_m: f64,
+    /// A cloud older than this is stale: its obstacle still stands [s].
+    pub stale_after_s: f64,
+}
+
 /// A payload fixed on the trunk: it enters m, I and η instead of being read as a push.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -331,6 +355,8 @@ pub struct FollowerConfig {
     pub taps: TapsConfig,
     /// Payload on the trunk.
     pub payload: PayloadConfig,
+    /// Collision avoidance.
+    pub cbf: CbfConfig,
 }
 
 impl Default for FollowerConfig {
@@ -415,7 +441,7 @@ impl Default for FollowerConfig {
                 torque_limit_fraction: 1.0,
                 friction_compensation: 1.0,
             },
-            wrench: WrenchConfig { inertial_terms: true, cutoff_hz: 5.0, tare: true },
+            wrench: WrenchConfig { inertial_terms: true, cutoff_hz: 3.0, tare: true },
             admittance: AdmittanceConfig {
                 enabled: true,
                 friction: 0.4,
@@ -437,6 +463,17 @@ impl Default for FollowerConfig {
                 mass_kg: 0.0,
                 position_m: [0.0, 0.0, 0.0],
                 half_extents_m: [0.1, 0.1, 0.05],
+            },
+            cbf: CbfConfig {
+                enabled: true,
+                alpha: 500.0,
+                horizon_s: 0.5,
+                margin_m: 0.3,
+                crop_m: [0.1, 2.0, 0.6, -0.25, 0.5],
+                trunk_half_extents_m: [0.25, 0.12, 0.1],
+                rod_m: Vec::new(),
+                rod_radius_m: 0.08,
+                stale_after_s: 0.5,
             },
         }
     }
@@ -691,7 +728,30 @@ impl FollowerConfig {
             "payload",
             "expected mass_kg ≥ 0, a finite position_m and half_extents_m > 0",
         )?;
+        check(
+            self.cbf.rod_m.is_empty() || self.cbf.rod_m.len() == 2,
+            "cbf.rod_m",
+            "expected [] or two points (mount, far end)",
+        )?;
+        crate::cbf::Cbf::new(self.cbf_params(self.planner.max_acceleration_mps2[0]))
+            .map_err(|problem| ConfigError::Invalid { key: "cbf", problem })?;
         Ok(())
+    }
+
+    /// The CBF's parameters, with the braking deceleration a_max.
+    pub fn cbf_params(&self, max_acceleration: f64) -> crate::cbf::CbfParams {
+        let c = &self.cbf;
+        let [x_min_m, x_max_m, half_width_m, z_min_m, z_max_m] = c.crop_m;
+        crate::cbf::CbfParams {
+            alpha: c.alpha,
+            horizon_s: c.horizon_s,
+            margin_m: c.margin_m,
+            max_acceleration,
+            crop: crate::cbf::CropBox { x_min_m, x_max_m, half_width_m, z_min_m, z_max_m },
+            trunk_half_extents_m: c.trunk_half_extents_m.into(),
+            rod_radius_m: c.rod_radius_m,
+            stale_after_s: c.stale_after_s,
+        }
     }
 }
 

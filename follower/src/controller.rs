@@ -24,6 +24,7 @@
 
 use crate::admittance::{AdmittanceLaw, AdmittanceParams};
 use crate::base_planner::{BasePlanner, BasePlannerParams, PlannerInput};
+use crate::cbf::{Cbf, Segment};
 use crate::config::FollowerConfig;
 use crate::contact::{ContactDetector, ContactEstimate, ContactParams, LegContactInput};
 use crate::estimator::{EstimatorInput, EstimatorParams, LegMeasurement, StateEstimator};
@@ -92,6 +93,10 @@ pub struct FollowerStatus {
     pub taps: TapsState,
     /// The admittance acceleration K_f F̂_b (heading frame) [m/s²].
     pub compliance_acceleration: Vector2<f64>,
+    /// Distance to the obstacle the CBF sees (infinite when none) [m].
+    pub obstacle_distance_m: f64,
+    /// The estimated trunk pose in G.
+    pub pose: Isometry3<f64>,
 }
 
 /// Where the MPC's solves happen (`mpc.thread`).
@@ -141,6 +146,9 @@ pub struct Follower {
     admittance: AdmittanceLaw,
     taps: Taps,
     reach_limited: bool,
+    cbf: Cbf,
+    lidar_in_base: Isometry3<f64>,
+    rod: Option<Segment>,
     nominal_feet: [Vector3<f64>; LEG_COUNT],
     start_s: Option<f64>,
     status: FollowerStatus,
@@ -289,6 +297,16 @@ impl Follower {
             },
             taps: Taps::new(taps_params),
             reach_limited: false,
+            cbf: Cbf::new(config.cbf_params(config.planner.max_acceleration_mps2[0]))
+                .map_err(|problem| crate::config::ConfigError::Invalid { key: "cbf", problem })?,
+            lidar_in_base: model
+                .site("lidar")
+                .map(|(_, s)| Isometry3::from_parts(s.position.into(), s.orientation))
+                .unwrap_or_else(Isometry3::identity),
+            rod: match config.cbf.rod_m.as_slice() {
+                [start, end] => Some(Segment { start: (*start).into(), end: (*end).into() }),
+                _ => None,
+            },
             nominal_feet: Leg::ALL.map(|leg| {
                 let foot = quadruped.foot_position(leg, &Vector3::from(NOMINAL_LEG));
                 Vector3::new(foot.x, foot.y, 0.0)
@@ -309,6 +327,8 @@ impl Follower {
                 base_force: Vector3::zeros(),
                 taps: *Taps::new(taps_params).state(),
                 compliance_acceleration: Vector2::zeros(),
+                obstacle_distance_m: f64::INFINITY,
+                pose: Isometry3::identity(),
             },
             model: quadruped,
             config,
@@ -529,11 +549,26 @@ impl Follower {
         } else {
             Vector2::zeros()
         };
+        // The CBF filters the whole commanded acceleration (tracking + admittance) in G; the
+        // planner gets back what it adds to its own tracking term.
+        let velocity_command = Vector2::new(command_in.vx, command_in.vy);
+        let tracking = self.planner.tracking_acceleration(&velocity_command);
+        let barrier = self.cbf.filter(
+            t,
+            estimate.position.xy(),
+            estimate.velocity.xy(),
+            heading * (tracking + compliance),
+        );
+        let extra = if cfg.cbf.enabled && barrier.acceleration.iter().all(|a| a.is_finite()) {
+            heading.inverse() * barrier.acceleration - tracking
+        } else {
+            compliance
+        };
         let reference = *self.planner.step(
             &PlannerInput {
-                velocity_command: Vector2::new(command_in.vx, command_in.vy),
+                velocity_command,
                 yaw_rate_command: command_in.yaw_rate,
-                extra_acceleration: compliance,
+                extra_acceleration: extra,
                 estimated_velocity: com_velocity.xy(),
             },
             dt,
@@ -775,6 +810,9 @@ impl Follower {
         self.status.base_force = wrench.base_force;
         self.status.taps = taps;
         self.status.compliance_acceleration = compliance;
+        self.status.obstacle_distance_m =
+            if barrier.obstacle { barrier.distance_m } else { f64::INFINITY };
+        self.status.pose = Isometry3::from_parts(estimate.position.into(), orientation);
         true
     }
 }
@@ -788,6 +826,12 @@ impl Controller for Follower {
         self.step(sensors, leader, command);
     }
 
+    fn lidar(&mut self, time_s: f64, points: &[[f32; 3]]) {
+        if self.config.cbf.enabled && self.status.ticks > 0 {
+            self.cbf.observe(time_s, points, &self.lidar_in_base, &self.status.pose, self.rod);
+        }
+    }
+
     fn telemetry(&self) -> Option<Telemetry> {
         let s = &self.status;
         Some(Telemetry {
@@ -795,7 +839,7 @@ impl Controller for Follower {
             target_height_m: s.taps.height_m,
             gait_period_s: self.gait.period_s(),
             stability_margin_m: s.taps.margin_m,
-            obstacle_distance_m: f64::INFINITY,
+            obstacle_distance_m: s.obstacle_distance_m,
             velocity: s.velocity,
         })
     }

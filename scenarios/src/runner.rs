@@ -562,6 +562,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
             {
                 let trunk = sim.body_pose(BodyRef::Trunk(i));
                 lidar.scan(sim.as_ref(), &trunk, &mut points);
+                robot.controller.lidar(t, &points);
                 log.write(
                     robot.channels.lidar.as_ref().expect("lidar channel"),
                     nanos(t),

@@ -6,7 +6,9 @@
 //!   period, and v_cmd the command's (x, y) at that time (zero without a command script).
 //! - `yaw_rate_tracking_rms_radps`: the same for the yaw rate.
 //! - `base_drift_m`: the largest horizontal distance of the trunk origin from where it was at the
-//!   settle time.
+//!   settle time;
+//! - `lateral_escape_m`: the largest distance along world y from there (a robot sliding past an
+//!   obstacle ahead of it).
 //! - `max_push_velocity_mps`: the largest trunk speed along a push's horizontal direction, from
 //!   the push's start to one second after it ends (absent without pushes).
 //!
@@ -56,6 +58,7 @@ pub struct Tracking {
     yaw_rate_error: Stats,
     origin: Option<Vector2<f64>>,
     drift: Stats,
+    lateral: Stats,
     push: Option<(Vector2<f64>, f64)>,
     push_velocity: Stats,
     last_push_s: Option<f64>,
@@ -81,6 +84,7 @@ impl Tracking {
             yaw_rate_error: Stats::default(),
             origin: None,
             drift: Stats::default(),
+            lateral: Stats::default(),
             push: None,
             push_velocity: Stats::default(),
             last_push_s: None,
@@ -148,6 +152,7 @@ impl Tracking {
         if s.time_s >= self.settle_s {
             let origin = *self.origin.get_or_insert(s.position.xy());
             self.drift.add((s.position.xy() - origin).norm());
+            self.lateral.add((s.position.y - origin.y).abs());
         }
         if let Some((direction, until)) = self.push {
             if s.time_s <= until {
@@ -163,6 +168,7 @@ impl Tracking {
         metrics.set(format!("{prefix}vel_tracking_rms_mps"), self.velocity_error.rms());
         metrics.set(format!("{prefix}yaw_rate_tracking_rms_radps"), self.yaw_rate_error.rms());
         metrics.set(format!("{prefix}base_drift_m"), self.drift.max());
+        metrics.set(format!("{prefix}lateral_escape_m"), self.lateral.max());
         if self.push_velocity.max().is_some() {
             metrics.set(format!("{prefix}max_push_velocity_mps"), self.push_velocity.max());
         }

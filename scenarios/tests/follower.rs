@@ -1,5 +1,4 @@
-//! The follower's controller in closed loop with the rapier backend: the locomotion scenarios
-//! pass, the control tick allocates nothing (the MPC solve aside: clarabel's own allocation),
+//! The follower's controller in closed loop with the rapier backend: its scenarios pass, the control tick allocates nothing (the MPC solve aside: clarabel's own allocation),
 //! a non-finite reading or a stale leader never reaches the motors as anything but a safe
 //! command.
 
@@ -18,15 +17,25 @@ use tandem_scenarios::sensors::ImuSensor;
 use tandem_scenarios::sim::Simulator;
 use tandem_shared::command::{JointCommand, VelocityCommand};
 
-/// The locomotion scenarios; each must pass on rapier.
-const LOCOMOTION: [&str; 5] =
-    ["trot-in-place", "walk-forward", "walk-lateral", "turn", "push-recovery"];
+/// The follower's shipped scenarios (locomotion, then the paper's experiments); each must pass
+/// on rapier.
+const FOLLOWER_CASES: [&str; 9] = [
+    "trot-in-place",
+    "walk-forward",
+    "walk-lateral",
+    "turn",
+    "push-recovery",
+    "paper-push-recovery",
+    "paper-circular-force",
+    "paper-push-pull",
+    "paper-loaded-push",
+];
 
 #[test]
-fn locomotion_scenarios_pass_on_rapier() {
+fn the_follower_scenarios_pass_on_rapier() {
     let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
     let mut failures = Vec::new();
-    for name in LOCOMOTION {
+    for name in FOLLOWER_CASES {
         let scenario = Scenario::from_file(&cases.join(format!("{name}.toml"))).unwrap();
         let out =
             std::env::temp_dir().join(format!("tandem-follower-{}-{name}", std::process::id()));

@@ -5,9 +5,16 @@ use nalgebra::{Matrix3, Vector3};
 use proptest::prelude::*;
 use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
 
-/// Proptest settings: `cases` random cases, no regression files (failures print their input).
+/// Proptest settings: `cases` random cases from a fixed seed, so a run is reproducible in CI
+/// (`PROPTEST_RNG_SEED` explores others), no regression files (failures print their input).
 pub fn cases(cases: u32) -> ProptestConfig {
-    ProptestConfig { cases, failure_persistence: None, ..ProptestConfig::default() }
+    let seed = std::env::var("PROPTEST_RNG_SEED").ok().and_then(|s| s.parse().ok());
+    ProptestConfig {
+        cases,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(seed.unwrap_or(0x7a4d_e111)),
+        ..ProptestConfig::default()
+    }
 }
 
 /// Step for central differences; their truncation error is O(h²) ≈ 1e-10 here.
