@@ -299,7 +299,8 @@ pub struct CbfConfig {
     pub margin_m: f64,
     /// Crop box in the trunk frame: x from, x to, |y| up to, z from, z to [m].
     pub crop_m: [f64; 5],
-    /// Half extents of the trunk's own box, cut from the cloud [m].
+    /// Half extents of the robot's own box around the trunk origin (trunk and legs: the LiDAR
+    /// sees the front legs), cut from the cloud [m].
     pub trunk_half_extents_m: [f64; 3],
     /// The rod's segment in the trunk frame, mount then far end ([] without a rod) [m].
     pub rod_m: Vec<[f64; 3]>,
@@ -470,7 +471,7 @@ impl Default for FollowerConfig {
                 horizon_s: 0.5,
                 margin_m: 0.3,
                 crop_m: [0.1, 2.0, 0.6, -0.25, 0.5],
-                trunk_half_extents_m: [0.25, 0.12, 0.1],
+                trunk_half_extents_m: [0.25, 0.2, 0.3],
                 rod_m: Vec::new(),
                 rod_radius_m: 0.08,
                 stale_after_s: 0.5,

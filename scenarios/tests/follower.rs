@@ -19,7 +19,7 @@ use tandem_shared::command::{JointCommand, VelocityCommand};
 
 /// The follower's shipped scenarios (locomotion, then the paper's experiments); each must pass
 /// on rapier.
-const FOLLOWER_CASES: [&str; 9] = [
+const FOLLOWER_CASES: [&str; 10] = [
     "trot-in-place",
     "walk-forward",
     "walk-lateral",
@@ -29,6 +29,7 @@ const FOLLOWER_CASES: [&str; 9] = [
     "paper-circular-force",
     "paper-push-pull",
     "paper-loaded-push",
+    "paper-cbf-box",
 ];
 
 #[test]
