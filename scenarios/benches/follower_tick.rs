@@ -10,71 +10,23 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use std::cell::RefCell;
 use std::path::Path;
 use std::time::{Duration, Instant};
-use tandem_follower::Vector12;
 use tandem_follower::config::FollowerConfig;
-use tandem_follower::controller::Follower;
-use tandem_follower::port::{JointReadings, LeaderInput, Sensors};
-use tandem_scenarios::runner::{self, Backend};
+use tandem_follower::port::LeaderInput;
+use tandem_scenarios::closed_loop::ClosedLoop;
 use tandem_scenarios::scenario::Scenario;
-use tandem_scenarios::sensors::ImuSensor;
-use tandem_scenarios::sim::Simulator;
-use tandem_shared::command::{JointCommand, VelocityCommand};
+use tandem_shared::command::VelocityCommand;
 
-struct Loop {
-    sim: Box<dyn Simulator>,
-    imu: ImuSensor,
-    follower: Follower,
-    applied: Vector12,
-    command: JointCommand,
-    step: u64,
-}
-
-impl Loop {
-    fn new() -> Self {
-        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/trot-in-place.toml");
-        let world = runner::world_spec(&Scenario::from_file(&file).unwrap()).unwrap();
-        let sim = runner::build_simulator(Backend::Rapier, &world).unwrap();
-        let model = &world.robots[0].model;
-        let (_, site) = model.site("imu").unwrap();
-        let mut imu = ImuSensor::new(
-            nalgebra::Isometry3::from_parts(site.position.into(), site.orientation),
-            world.gravity,
-        );
-        imu.update(&sim.robot_state(0), world.dt);
-        let follower = Follower::new(FollowerConfig::default(), model).unwrap();
-        Self { sim, imu, follower, applied: Vector12::zeros(), command: JointCommand::OFF, step: 0 }
-    }
-
-    /// One tick, timed, then two untimed physics steps; whether the tick solved the MPC.
-    fn tick(&mut self) -> (Duration, bool) {
-        let state = self.sim.robot_state(0);
-        let sensors = Sensors {
-            time_s: self.step as f64 * self.sim.dt(),
-            joints: JointReadings {
-                position: state.config.joints.into(),
-                velocity: std::array::from_fn(|j| state.velocity[6 + j]),
-                torque: self.applied.into(),
-            },
-            imu: self.imu.reading().unwrap(),
-        };
-        let leader = LeaderInput::fresh(VelocityCommand { vx: 0.3, vy: 0.0, yaw_rate: 0.0 });
-        let solves = self.follower.status().mpc_solves;
-        let start = Instant::now();
-        self.follower.step(&sensors, &leader, &mut self.command);
-        let elapsed = start.elapsed();
-        let solved = self.follower.status().mpc_solves > solves;
-        for _ in 0..2 {
-            let state = self.sim.robot_state(0);
-            let q: [f64; 12] = state.config.joints.into();
-            let qd: [f64; 12] = std::array::from_fn(|j| state.velocity[6 + j]);
-            self.applied =
-                self.sim.set_joint_torques(0, &Vector12::from(self.command.torques(&q, &qd)));
-            self.sim.step().unwrap();
-            self.imu.update(&self.sim.robot_state(0), self.sim.dt());
-            self.step += 1;
-        }
-        (elapsed, solved)
-    }
+/// One tick, timed, then the untimed physics; whether the tick solved the MPC.
+fn tick(lp: &mut ClosedLoop) -> (Duration, bool) {
+    let sensors = lp.sensors();
+    let leader = LeaderInput::fresh(VelocityCommand { vx: 0.3, vy: 0.0, yaw_rate: 0.0 });
+    let solves = lp.follower.status().mpc_solves;
+    let start = Instant::now();
+    lp.tick(&sensors, &leader);
+    let elapsed = start.elapsed();
+    let solved = lp.follower.status().mpc_solves > solves;
+    lp.advance().unwrap();
+    (elapsed, solved)
 }
 
 fn percentile(sorted: &[Duration], p: f64) -> Duration {
@@ -82,10 +34,12 @@ fn percentile(sorted: &[Duration], p: f64) -> Duration {
 }
 
 fn bench(c: &mut Criterion) {
-    let lp = RefCell::new(Loop::new());
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/trot-in-place.toml");
+    let scenario = Scenario::from_file(&file).unwrap();
+    let lp = RefCell::new(ClosedLoop::new(&scenario, FollowerConfig::default()).unwrap());
     // Past the start-up and into the trot.
     for _ in 0..500 {
-        lp.borrow_mut().tick();
+        tick(&mut lp.borrow_mut());
     }
     let plain = RefCell::new(Vec::new());
     let solving = RefCell::new(Vec::new());
@@ -95,7 +49,7 @@ fn bench(c: &mut Criterion) {
             let mut total = Duration::ZERO;
             let mut timed = 0;
             while timed < iters {
-                let (elapsed, solved) = lp.borrow_mut().tick();
+                let (elapsed, solved) = tick(&mut lp.borrow_mut());
                 if solved {
                     solving.borrow_mut().push(elapsed);
                 } else {

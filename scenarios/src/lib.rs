@@ -3,9 +3,11 @@
 //! [`sim`] is the simulator port and [`rapier_backend`] its default backend; [`scenario`] reads
 //! scenario files; the runner drives robots through [`controller`]s, [`sensors`], the
 //! [`latency`] model, scripted [`forces`] and a [`hand`], scores them with [`metrics`] and [`tracking`] against
-//! [`criterion`]s, and writes summaries, MCAP logs and [`plots`].
+//! [`criterion`]s, and writes summaries, MCAP logs and [`plots`]. [`closed_loop`] drives one follower by hand,
+//! for tests and benchmarks.
 
 pub mod catalog;
+pub mod closed_loop;
 pub mod controller;
 pub mod criterion;
 pub mod forces;

@@ -7,15 +7,12 @@ mod counting_allocator;
 
 use counting_allocator::allocations_in;
 use std::path::Path;
-use tandem_follower::Vector12;
 use tandem_follower::config::FollowerConfig;
-use tandem_follower::controller::Follower;
-use tandem_follower::port::{JointReadings, LeaderInput, Sensors};
+use tandem_follower::port::LeaderInput;
+use tandem_scenarios::closed_loop::ClosedLoop;
 use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::Scenario;
-use tandem_scenarios::sensors::ImuSensor;
-use tandem_scenarios::sim::Simulator;
-use tandem_shared::command::{JointCommand, VelocityCommand};
+use tandem_shared::command::VelocityCommand;
 
 /// The follower's shipped scenarios (locomotion, then the paper's experiments); each must pass
 /// on rapier.
@@ -55,76 +52,16 @@ fn the_follower_scenarios_pass_on_rapier() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// A Go2 in rapier with the follower on it, driven tick by tick.
-struct Loop {
-    sim: Box<dyn Simulator>,
-    imu: ImuSensor,
-    follower: Follower,
-    applied: Vector12,
-    command: JointCommand,
-    step: u64,
-}
-
-impl Loop {
-    fn new(config: FollowerConfig) -> Self {
-        let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
-        let scenario = Scenario::from_file(&cases.join("trot-in-place.toml")).unwrap();
-        let world = runner::world_spec(&scenario).unwrap();
-        let sim = runner::build_simulator(Backend::Rapier, &world).unwrap();
-        let model = &world.robots[0].model;
-        let (_, site) = model.site("imu").unwrap();
-        let mut imu = ImuSensor::new(
-            nalgebra::Isometry3::from_parts(site.position.into(), site.orientation),
-            world.gravity,
-        );
-        imu.update(&sim.robot_state(0), world.dt);
-        Self {
-            follower: Follower::new(config, model).unwrap(),
-            sim,
-            imu,
-            applied: Vector12::zeros(),
-            command: JointCommand::OFF,
-            step: 0,
-        }
-    }
-
-    fn sensors(&self) -> Sensors {
-        let state = self.sim.robot_state(0);
-        Sensors {
-            time_s: self.step as f64 * self.sim.dt(),
-            joints: JointReadings {
-                position: state.config.joints.into(),
-                velocity: std::array::from_fn(|j| state.velocity[6 + j]),
-                torque: self.applied.into(),
-            },
-            imu: self.imu.reading().unwrap(),
-        }
-    }
-
-    /// Advances the physics by one control period with the current command.
-    fn advance(&mut self) {
-        for _ in 0..2 {
-            let state = self.sim.robot_state(0);
-            let q: [f64; 12] = state.config.joints.into();
-            let qd: [f64; 12] = std::array::from_fn(|j| state.velocity[6 + j]);
-            self.applied =
-                self.sim.set_joint_torques(0, &Vector12::from(self.command.torques(&q, &qd)));
-            self.sim.step().unwrap();
-            self.imu.update(&self.sim.robot_state(0), self.sim.dt());
-            self.step += 1;
-        }
-    }
-
-    fn tick(&mut self, sensors: &Sensors, leader: &LeaderInput) {
-        let mut command = self.command;
-        self.follower.step(sensors, leader, &mut command);
-        self.command = command;
-    }
+/// The trot-in-place world with a follower of `config`.
+fn closed_loop(config: FollowerConfig) -> ClosedLoop {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let scenario = Scenario::from_file(&cases.join("trot-in-place.toml")).unwrap();
+    ClosedLoop::new(&scenario, config).unwrap()
 }
 
 #[test]
 fn the_control_tick_allocates_nothing_but_clarabel_does_in_a_solve() {
-    let mut lp = Loop::new(FollowerConfig::default());
+    let mut lp = closed_loop(FollowerConfig::default());
     assert!(allocations_in(|| drop(std::hint::black_box(vec![1u8; 16]))) > 0);
     let leader = LeaderInput::fresh(VelocityCommand { vx: 0.3, vy: 0.0, yaw_rate: 0.2 });
     let (mut plain, mut with_solve) = (0, 0);
@@ -142,7 +79,7 @@ fn the_control_tick_allocates_nothing_but_clarabel_does_in_a_solve() {
                 plain += 1;
             }
         }
-        lp.advance();
+        lp.advance().unwrap();
     }
     assert!(plain > 800 && with_solve > 50, "{plain} plain ticks, {with_solve} with a solve");
     assert_eq!(lp.follower.status().fallbacks, 0);
@@ -150,12 +87,12 @@ fn the_control_tick_allocates_nothing_but_clarabel_does_in_a_solve() {
 
 #[test]
 fn a_non_finite_reading_gives_damping_and_the_loop_recovers() {
-    let mut lp = Loop::new(FollowerConfig::default());
+    let mut lp = closed_loop(FollowerConfig::default());
     let leader = LeaderInput::fresh(VelocityCommand::STOP);
     for _ in 0..400 {
         let sensors = lp.sensors();
         lp.tick(&sensors, &leader);
-        lp.advance();
+        lp.advance().unwrap();
     }
     let mut bad = lp.sensors();
     bad.joints.velocity[4] = f64::NAN;
@@ -163,12 +100,12 @@ fn a_non_finite_reading_gives_damping_and_the_loop_recovers() {
     assert!(lp.command.is_finite());
     assert_eq!(lp.command, tandem_follower::leg_control::damping(2.0));
     assert_eq!(lp.follower.status().fallbacks, 1);
-    lp.advance();
+    lp.advance().unwrap();
     for _ in 0..400 {
         let sensors = lp.sensors();
         lp.tick(&sensors, &leader);
         assert!(lp.command.is_finite());
-        lp.advance();
+        lp.advance().unwrap();
     }
     assert_eq!(lp.follower.status().fallbacks, 1, "one bad reading, one fallback");
     let height = lp.sim.robot_state(0).config.position.z;
@@ -179,18 +116,18 @@ fn a_non_finite_reading_gives_damping_and_the_loop_recovers() {
 fn a_stale_leader_command_counts_as_a_stop() {
     let config = FollowerConfig::default();
     let timeout = config.control.command_timeout_s;
-    let mut fresh = Loop::new(config.clone());
-    let mut stale = Loop::new(config);
+    let mut fresh = closed_loop(config.clone());
+    let mut stale = closed_loop(config);
     let walk = VelocityCommand { vx: 0.5, vy: 0.0, yaw_rate: 0.0 };
     for _ in 0..1000 {
         let sensors = fresh.sensors();
         fresh.tick(&sensors, &LeaderInput::fresh(walk));
-        fresh.advance();
+        fresh.advance().unwrap();
         let sensors = stale.sensors();
         stale.tick(&sensors, &LeaderInput { command: walk, age_s: timeout * 1.01 });
-        stale.advance();
+        stale.advance().unwrap();
     }
-    let moved = |lp: &Loop| lp.sim.robot_state(0).config.position.x;
+    let moved = |lp: &ClosedLoop| lp.sim.robot_state(0).config.position.x;
     assert!(moved(&fresh) > 0.4, "the fresh command walks: {}", moved(&fresh));
     assert!(moved(&stale).abs() < 0.1, "the stale one stands: {}", moved(&stale));
     let reference = fresh.follower.status().reference_velocity.x;
@@ -203,13 +140,13 @@ fn a_stale_leader_command_counts_as_a_stop() {
 #[test]
 fn with_the_mpc_on_its_own_thread_the_tick_allocates_nothing_and_the_robot_walks() {
     let layer = FollowerConfig::parse_override("mpc.thread=true").unwrap();
-    let mut lp = Loop::new(FollowerConfig::layered(&[("--set", layer)]).unwrap());
+    let mut lp = closed_loop(FollowerConfig::layered(&[("--set", layer)]).unwrap());
     let leader = LeaderInput::fresh(VelocityCommand { vx: 0.3, vy: 0.0, yaw_rate: 0.0 });
     for k in 0..1500 {
         let sensors = lp.sensors();
         let count = allocations_in(|| lp.tick(&sensors, &leader));
         assert!(k == 0 || count == 0, "tick {k} allocated {count} times");
-        lp.advance();
+        lp.advance().unwrap();
     }
     let state = lp.sim.robot_state(0);
     assert!(state.config.position.z > 0.25, "standing: {}", state.config.position.z);
