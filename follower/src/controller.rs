@@ -26,7 +26,7 @@ use crate::admittance::{AdmittanceLaw, AdmittanceParams};
 use crate::base_planner::{BasePlanner, BasePlannerParams, PlannerInput};
 use crate::cbf::{Cbf, Segment};
 use crate::config::FollowerConfig;
-use crate::contact::{ContactDetector, ContactEstimate, ContactParams, LegContactInput};
+use crate::contact::{ContactDetector, ContactParams, LegContactInput};
 use crate::estimator::{EstimatorInput, EstimatorParams, LegMeasurement, StateEstimator};
 use crate::filters::Butterworth2;
 use crate::footstep::{self, FootstepInput, FootstepParams};
@@ -345,16 +345,6 @@ impl Follower {
         &self.status
     }
 
-    /// The latest contact estimate.
-    pub fn contact_estimate(&self) -> &ContactEstimate {
-        self.contact.estimate()
-    }
-
-    /// The gait scheduler (Algorithm 1 changes its period and stance fraction online).
-    pub fn gait_mut(&mut self) -> &mut GaitScheduler {
-        &mut self.gait
-    }
-
     /// One control tick (module doc). Never writes a non-finite command.
     pub fn step(&mut self, sensors: &Sensors, leader: &LeaderInput, command: &mut JointCommand) {
         self.status.ticks += 1;
@@ -402,7 +392,7 @@ impl Follower {
         let orientation: UnitQuaternion<f64> = sensors.imu.orientation * site.rotation.inverse();
         let rotation = orientation.to_rotation_matrix().into_inner();
         let omega_b = site.rotation * sensors.imu.angular_velocity;
-        let (roll, pitch, _) = orientation.euler_angles();
+        let (roll, pitch, yaw_measured) = orientation.euler_angles();
         if roll.abs() > 1.0 || pitch.abs() > 1.0 {
             return false; // fallen: only damping is safe
         }
@@ -537,7 +527,7 @@ impl Follower {
                 VelocityCommand::STOP
             };
         if self.status.ticks == 1 {
-            self.planner.reset(com.xy(), Vector2::zeros(), orientation.euler_angles().2);
+            self.planner.reset(com.xy(), Vector2::zeros(), yaw_measured);
         }
         // The admittance term K_f F̂_b (paper Eq. acc_admittance) in the heading frame, once the
         // tare is taken.
@@ -585,7 +575,6 @@ impl Follower {
             *self.taps.state()
         };
         // The measured yaw, unwrapped to lie within half a turn of the reference.
-        let yaw_measured = orientation.euler_angles().2;
         let tau_turn = std::f64::consts::TAU;
         let yaw = yaw_measured + tau_turn * ((reference.yaw - yaw_measured) / tau_turn).round();
         let body_height = if cfg.taps.enabled { taps.height_m } else { cfg.control.body_height_m };

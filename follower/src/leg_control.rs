@@ -162,23 +162,37 @@ mod tests {
         (model, Configuration::level(joints))
     }
 
+    /// The standing Go2 at rest: its model and what a [`LegState`] borrows (J, M, η(q, 0), q̇).
+    fn at_rest() -> (Quadruped, OperationalJacobian, Matrix18, Vector18, Vector12) {
+        let (model, config) = stand();
+        let jac = OperationalJacobian::new(&model, &config, FootPoint::Contact);
+        let (m, g) = (model.mass_matrix(&config), model.gravity_forces(&config));
+        (model, jac, m, g, Vector12::zeros())
+    }
+
+    fn state<'a>(
+        jac: &'a OperationalJacobian,
+        m: &'a Matrix18,
+        g: &'a Vector18,
+        qd: &'a Vector12,
+    ) -> LegState<'a> {
+        LegState {
+            jacobian: jac,
+            base_position: Vector3::zeros(),
+            base_velocity: Vector3::zeros(),
+            base_angular_velocity: Vector3::zeros(),
+            joint_velocity: qd,
+            mass_matrix: m,
+            gravity: g,
+        }
+    }
+
     #[test]
     fn stance_torques_realise_the_force_by_virtual_work() {
         // For any joint motion δq, τᵀδq = (−f)ᵀ δp_foot + gᵀδq: the torques do the work of
         // pushing the ground with −f, plus the gravity compensation.
-        let (model, config) = stand();
-        let jac = OperationalJacobian::new(&model, &config, FootPoint::Contact);
-        let (m, g) = (model.mass_matrix(&config), model.gravity_forces(&config));
-        let qd = Vector12::zeros();
-        let state = LegState {
-            jacobian: &jac,
-            base_position: Vector3::zeros(),
-            base_velocity: Vector3::zeros(),
-            base_angular_velocity: Vector3::zeros(),
-            joint_velocity: &qd,
-            mass_matrix: &m,
-            gravity: &g,
-        };
+        let (model, jac, m, g, qd) = at_rest();
+        let state = state(&jac, &m, &g, &qd);
         let forces = [
             Vector3::new(3.0, -2.0, 40.0),
             Vector3::new(-1.0, 0.5, 30.0),
@@ -205,19 +219,8 @@ mod tests {
 
     #[test]
     fn swing_torques_pull_the_foot_to_its_target() {
-        let (model, config) = stand();
-        let jac = OperationalJacobian::new(&model, &config, FootPoint::Contact);
-        let (m, g) = (model.mass_matrix(&config), model.gravity_forces(&config));
-        let qd = Vector12::zeros();
-        let state = LegState {
-            jacobian: &jac,
-            base_position: Vector3::zeros(),
-            base_velocity: Vector3::zeros(),
-            base_angular_velocity: Vector3::zeros(),
-            joint_velocity: &qd,
-            mass_matrix: &m,
-            gravity: &g,
-        };
+        let (model, jac, m, g, qd) = at_rest();
+        let state = state(&jac, &m, &g, &qd);
         let swing = SwingConfig { apex_m: 0.05, kp: 500.0, kd: 15.0 };
         let (foot, _) = state.foot(0);
         let offset = Vector3::new(0.02, -0.01, 0.03);

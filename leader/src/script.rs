@@ -47,19 +47,25 @@ pub enum ScriptError {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ScriptFile {
-    step: Vec<StepFile>,
+    step: Vec<StepSpec>,
 }
 
-#[derive(Deserialize)]
+/// One `[[step]]` as written in a script (also a scenario's `[[robot.command]]`), before
+/// validation.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct StepFile {
-    at_s: f64,
+pub struct StepSpec {
+    /// When the command starts [s].
+    pub at_s: f64,
+    /// Forward velocity [m/s].
     #[serde(default)]
-    vx_mps: f64,
+    pub vx_mps: f64,
+    /// Leftward velocity [m/s].
     #[serde(default)]
-    vy_mps: f64,
+    pub vy_mps: f64,
+    /// Yaw rate [rad/s].
     #[serde(default)]
-    yaw_rate_radps: f64,
+    pub yaw_rate_radps: f64,
 }
 
 /// One step of a script.
@@ -83,8 +89,12 @@ impl CommandScript {
     pub fn parse(text: &str, origin: &str) -> Result<Self, ScriptError> {
         let file: ScriptFile = toml::from_str(text)
             .map_err(|source| ScriptError::Toml { origin: origin.to_string(), source })?;
-        let steps = file
-            .step
+        Self::from_specs(&file.step, origin)
+    }
+
+    /// Validates steps as written (a script's `[[step]]`, a scenario's `[[robot.command]]`).
+    pub fn from_specs(specs: &[StepSpec], origin: &str) -> Result<Self, ScriptError> {
+        let steps = specs
             .iter()
             .map(|s| Step {
                 at_s: s.at_s,
@@ -94,7 +104,7 @@ impl CommandScript {
         Self::from_steps(steps, origin)
     }
 
-    /// Validates steps given directly (e.g. a scenario's `[[robot.command]]`); `origin` names
+    /// Validates steps already in command form; `origin` names
     /// them in errors.
     pub fn from_steps(steps: Vec<Step>, origin: &str) -> Result<Self, ScriptError> {
         let invalid = |step: usize, problem: String| ScriptError::Invalid {

@@ -66,7 +66,7 @@ use nalgebra::{Isometry3, Matrix3, Point3, Quaternion, Translation3, UnitQuatern
 use std::cell::RefCell;
 use std::fmt::Write as _;
 use tandem_follower::model::{BodyJoint, Geom, Inertial, Joint, RobotModel, Shape};
-use tandem_follower::{Configuration, Vector12, Vector18};
+use tandem_follower::{Configuration, Vector12};
 use tandem_shared::robot::{JOINT_COUNT, JOINT_NAMES, Leg};
 
 /// The integrator the backend writes into every world (see the module documentation).
@@ -847,27 +847,17 @@ impl Simulator for MujocoSim {
         let data = self.data.borrow();
         let (qpos, qvel) = (data.qpos(), data.qvel());
         let pose = Self::free_pose(qpos, ids.qpos);
-        let rotation = pose.rotation;
         let d = ids.dof;
         // MuJoCo's free joint: origin velocity in the world, angular velocity in the body.
         let origin_velocity = Vector3::new(qvel[d], qvel[d + 1], qvel[d + 2]);
         let omega_body = Vector3::new(qvel[d + 3], qvel[d + 4], qvel[d + 5]);
-        let mut nu = Vector18::zeros();
-        nu.fixed_rows_mut::<3>(0).copy_from(&(rotation.inverse() * origin_velocity));
-        nu.fixed_rows_mut::<3>(3).copy_from(&omega_body);
         let mut joints = Vector12::zeros();
+        let mut rates = Vector12::zeros();
         for j in 0..JOINT_COUNT {
             joints[j] = qpos[ids.joint_qpos[j]];
-            nu[6 + j] = qvel[ids.joint_dof[j]];
+            rates[j] = qvel[ids.joint_dof[j]];
         }
-        RobotState {
-            config: Configuration {
-                position: pose.translation.vector,
-                orientation: rotation,
-                joints,
-            },
-            velocity: nu,
-        }
+        RobotState::from_trunk(&pose, &origin_velocity, &omega_body, joints, &rates)
     }
 
     fn foot_contacts(&self, robot: usize) -> FootContacts {

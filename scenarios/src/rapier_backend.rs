@@ -15,8 +15,8 @@ use crate::sim::{
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use rapier3d_f64::math::{Pose, Rotation, Vector};
 use rapier3d_f64::prelude::*;
+use tandem_follower::Vector12;
 use tandem_follower::model::{BodyJoint, RobotModel, Shape};
-use tandem_follower::{Configuration, Vector12, Vector18};
 use tandem_shared::robot::{JOINT_COUNT, JOINT_NAMES, LEG_COUNT, Leg};
 
 /// The rapier crate's version, for run summaries.
@@ -502,19 +502,13 @@ impl Simulator for RapierSim {
         // pose in the tests); tandem wants them in B.
         let origin_velocity = Vector3::new(velocities[0], velocities[1], velocities[2]);
         let omega = Vector3::new(velocities[3], velocities[4], velocities[5]);
-        let rotation = pose.rotation;
-        let mut nu = Vector18::zeros();
-        nu.fixed_rows_mut::<3>(0).copy_from(&(rotation.inverse() * origin_velocity));
-        nu.fixed_rows_mut::<3>(3).copy_from(&(rotation.inverse() * omega));
-        nu.fixed_rows_mut::<12>(6).copy_from(&rates);
-        RobotState {
-            config: Configuration {
-                position: pose.translation.vector,
-                orientation: rotation,
-                joints,
-            },
-            velocity: nu,
-        }
+        RobotState::from_trunk(
+            &pose,
+            &origin_velocity,
+            &(pose.rotation.inverse() * omega),
+            joints,
+            &rates,
+        )
     }
 
     fn foot_contacts(&self, robot: usize) -> FootContacts {

@@ -6,8 +6,7 @@ use crate::criterion::PassCriterion;
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
-use tandem_leader::script::{CommandScript, Step};
-use tandem_shared::command::VelocityCommand;
+use tandem_leader::script::{CommandScript, StepSpec};
 
 /// Why a scenario file was rejected.
 #[derive(Debug, thiserror::Error)]
@@ -134,27 +133,10 @@ pub struct Robot {
     pub controller: ControllerSpec,
     /// The leader's velocity commands to this robot (`[[robot.command]]`); none: stand still.
     #[serde(default)]
-    pub command: Vec<CommandStep>,
+    pub command: Vec<StepSpec>,
     /// Payloads fixed on the trunk.
     #[serde(default, rename = "payload")]
     pub payloads: Vec<Payload>,
-}
-
-/// One timed velocity command, held until the next (the leader script's format).
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CommandStep {
-    /// When it starts [s]; the first at 0, strictly increasing.
-    pub at_s: f64,
-    /// Forward velocity in the base frame [m/s].
-    #[serde(default)]
-    pub vx_mps: f64,
-    /// Leftward velocity [m/s].
-    #[serde(default)]
-    pub vy_mps: f64,
-    /// Yaw rate [rad/s].
-    #[serde(default)]
-    pub yaw_rate_radps: f64,
 }
 
 impl Robot {
@@ -163,15 +145,7 @@ impl Robot {
         if self.command.is_empty() {
             return None;
         }
-        let steps = self
-            .command
-            .iter()
-            .map(|c| Step {
-                at_s: c.at_s,
-                command: VelocityCommand { vx: c.vx_mps, vy: c.vy_mps, yaw_rate: c.yaw_rate_radps },
-            })
-            .collect();
-        Some(CommandScript::from_steps(steps, "command").map_err(|e| e.to_string()))
+        Some(CommandScript::from_specs(&self.command, "command").map_err(|e| e.to_string()))
     }
 }
 

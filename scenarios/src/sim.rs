@@ -117,6 +117,32 @@ pub struct RobotState {
 }
 
 impl RobotState {
+    /// The state from the trunk pose, the trunk origin's linear velocity in the world, the
+    /// trunk's angular velocity in B, and the joints: what each backend reads from its own
+    /// free joint, put in tandem's convention.
+    pub fn from_trunk(
+        pose: &Isometry3<f64>,
+        origin_velocity_world: &Vector3<f64>,
+        angular_velocity_body: &Vector3<f64>,
+        joints: Vector12,
+        rates: &Vector12,
+    ) -> Self {
+        let mut velocity = Vector18::zeros();
+        velocity
+            .fixed_rows_mut::<3>(0)
+            .copy_from(&(pose.rotation.inverse() * origin_velocity_world));
+        velocity.fixed_rows_mut::<3>(3).copy_from(angular_velocity_body);
+        velocity.fixed_rows_mut::<12>(6).copy_from(rates);
+        Self {
+            config: Configuration {
+                position: pose.translation.vector,
+                orientation: pose.rotation,
+                joints,
+            },
+            velocity,
+        }
+    }
+
     /// The trunk origin's linear velocity in the world.
     pub fn world_linear_velocity(&self) -> Vector3<f64> {
         self.config.orientation * Vector3::from(self.velocity.fixed_rows::<3>(0))
