@@ -31,7 +31,9 @@ fn range(series: &[Series<'_>], axis: impl Fn(&(f64, f64)) -> f64) -> (f64, f64)
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
-    let pad = ((hi - lo) * 0.05).max(1e-6 * hi.abs().max(1.0)).max(1e-9);
+    // At least 1 % of the values' size: a constant line (a gait period TAPS never moved)
+    // otherwise gets an axis whose every tick prints the same number.
+    let pad = ((hi - lo) * 0.05).max(0.01 * lo.abs().max(hi.abs())).max(1e-9);
     (lo - pad, hi + pad)
 }
 

@@ -15,7 +15,7 @@ use crate::sim::{
     BodyRef, PayloadSpec, RobotSpec, RodEnd, RodSpec, SimError, Simulator, WorldSpec, yaw_rotation,
 };
 use crate::tracking::{Tracking, TruthSample};
-use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use nalgebra::{Isometry3, Point3, Rotation2, Translation3, Vector2, Vector3};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -195,13 +195,23 @@ struct RobotRun {
     lateral_speed: Stats,
     foot_force: Stats,
     fell_at: Option<f64>,
-    plot_height: Vec<(f64, f64)>,
-    plot_vx: Vec<(f64, f64)>,
-    plot_vy: Vec<(f64, f64)>,
-    plot_force: [Vec<(f64, f64)>; 3],
-    plot_estimated_force: [Vec<(f64, f64)>; 3],
-    plot_target_height: Vec<(f64, f64)>,
-    plot_feet: Vec<(f64, f64)>,
+    plot: RobotPlot,
+}
+
+/// A robot's signals over time, for its plots: (time [s], value).
+#[derive(Default)]
+struct RobotPlot {
+    height: Vec<(f64, f64)>,
+    target_height: Vec<(f64, f64)>,
+    velocity: [Vec<(f64, f64)>; 2],
+    estimated_velocity: [Vec<(f64, f64)>; 2],
+    commanded_velocity: [Vec<(f64, f64)>; 2],
+    force: [Vec<(f64, f64)>; 3],
+    estimated_force: [Vec<(f64, f64)>; 3],
+    feet: Vec<(f64, f64)>,
+    stability_margin: Vec<(f64, f64)>,
+    gait_period: Vec<(f64, f64)>,
+    obstacle_distance: Vec<(f64, f64)>,
 }
 
 fn stamp(t: f64) -> Header {
@@ -395,13 +405,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
             lateral_speed: Stats::default(),
             foot_force: Stats::default(),
             fell_at: None,
-            plot_height: Vec::new(),
-            plot_vx: Vec::new(),
-            plot_vy: Vec::new(),
-            plot_force: [Vec::new(), Vec::new(), Vec::new()],
-            plot_estimated_force: [Vec::new(), Vec::new(), Vec::new()],
-            plot_target_height: Vec::new(),
-            plot_feet: Vec::new(),
+            plot: RobotPlot::default(),
         });
     }
     let rod_channel: Option<Channel<Scalars>> =
@@ -635,12 +639,13 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                 }
                 let command =
                     robot.script.as_ref().map_or(VelocityCommand::STOP, |s| s.command_at(t));
+                let yaw = c.orientation.euler_angles().2;
                 robot.tracking.sample(
                     &TruthSample {
                         time_s: t,
                         position: c.position,
                         velocity: v,
-                        yaw: c.orientation.euler_angles().2,
+                        yaw,
                         yaw_rate: state.world_angular_velocity().z,
                     },
                     command,
@@ -672,18 +677,32 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                             ],
                         },
                     )?;
+                    let plot = &mut robot.plot;
                     for k in 0..3 {
-                        robot.plot_estimated_force[k].push((t, telemetry.base_force[k]));
+                        plot.estimated_force[k].push((t, telemetry.base_force[k]));
                     }
-                    robot.plot_target_height.push((t, telemetry.target_height_m));
+                    for k in 0..2 {
+                        plot.estimated_velocity[k].push((t, telemetry.velocity[k]));
+                    }
+                    plot.target_height.push((t, telemetry.target_height_m));
+                    plot.stability_margin.push((t, telemetry.stability_margin_m));
+                    plot.gait_period.push((t, telemetry.gait_period_s));
+                    if telemetry.obstacle_distance_m.is_finite() {
+                        plot.obstacle_distance.push((t, telemetry.obstacle_distance_m));
+                    }
                 }
-                robot.plot_height.push((t, c.position.z));
-                robot.plot_vx.push((t, v.x));
-                robot.plot_vy.push((t, v.y));
+                let plot = &mut robot.plot;
+                plot.height.push((t, c.position.z));
+                // The command turned into the world frame, to read against the world velocity.
+                let commanded = Rotation2::new(yaw) * Vector2::new(command.vx, command.vy);
+                for k in 0..2 {
+                    plot.velocity[k].push((t, v[k]));
+                    plot.commanded_velocity[k].push((t, commanded[k]));
+                }
                 for k in 0..3 {
-                    robot.plot_force[k].push((t, robot.external_force[k]));
+                    plot.force[k].push((t, robot.external_force[k]));
                 }
-                robot.plot_feet.push((t, feet));
+                plot.feet.push((t, feet));
             }
         }
         if let Some(channel) = &rod_channel
@@ -800,53 +819,75 @@ fn write_plots(
     hand: &[(f64, f64)],
 ) -> Result<(), RunError> {
     for robot in robots {
-        let path = dir.join(format!("{}_base.svg", robot.name));
+        let p = &robot.plot;
+        let name = &robot.name;
+        // The paper's figures: height against its TAPS target, the velocity response against
+        // the command, each applied force against its estimate.
         plots::stacked(
-            &path,
-            &format!("{}: trunk", robot.name),
+            &dir.join(format!("{name}_base.svg")),
+            &format!("{name}: trunk"),
             &[
                 (
                     "height [m]",
+                    vec![Series::new("z", &p.height), Series::new("z target", &p.target_height)],
+                ),
+                (
+                    "velocity x (G) [m/s]",
                     vec![
-                        Series::new("z", &robot.plot_height),
-                        Series::new("z target", &robot.plot_target_height),
+                        Series::new("v_x", &p.velocity[0]),
+                        Series::new("v̂_x estimated", &p.estimated_velocity[0]),
+                        Series::new("v_x commanded", &p.commanded_velocity[0]),
                     ],
                 ),
                 (
-                    "velocity [m/s]",
-                    vec![Series::new("v_x", &robot.plot_vx), Series::new("v_y", &robot.plot_vy)],
+                    "velocity y (G) [m/s]",
+                    vec![
+                        Series::new("v_y", &p.velocity[1]),
+                        Series::new("v̂_y estimated", &p.estimated_velocity[1]),
+                        Series::new("v_y commanded", &p.commanded_velocity[1]),
+                    ],
                 ),
             ],
         )
         .map_err(RunError::Output)?;
-        let path = dir.join(format!("{}_forces.svg", robot.name));
+        let axis = |k: usize, label: &'static str| {
+            (
+                label,
+                vec![
+                    Series::new("applied", &p.force[k]),
+                    Series::new("estimated", &p.estimated_force[k]),
+                ],
+            )
+        };
         plots::stacked(
-            &path,
-            &format!("{}: forces", robot.name),
+            &dir.join(format!("{name}_forces.svg")),
+            &format!("{name}: external force on the trunk (G), applied and estimated"),
             &[
-                (
-                    "external force [N]",
-                    vec![
-                        Series::new("F_x", &robot.plot_force[0]),
-                        Series::new("F_y", &robot.plot_force[1]),
-                        Series::new("F_z", &robot.plot_force[2]),
-                    ],
-                ),
-                (
-                    "estimated external force [N]",
-                    vec![
-                        Series::new("F̂_x", &robot.plot_estimated_force[0]),
-                        Series::new("F̂_y", &robot.plot_estimated_force[1]),
-                        Series::new("F̂_z", &robot.plot_estimated_force[2]),
-                    ],
-                ),
-                (
-                    "ground reaction, sum of normals [N]",
-                    vec![Series::new("ΣF_n", &robot.plot_feet)],
-                ),
+                axis(0, "F_x [N]"),
+                axis(1, "F_y [N]"),
+                axis(2, "F_z [N]"),
+                ("ground reaction, sum of normals [N]", vec![Series::new("ΣF_n", &p.feet)]),
             ],
         )
         .map_err(RunError::Output)?;
+        if !p.stability_margin.is_empty() {
+            let mut panels = vec![
+                ("TAPS stability margin h [m]", vec![Series::new("h", &p.stability_margin)]),
+                ("gait period t_g [s]", vec![Series::new("t_g", &p.gait_period)]),
+            ];
+            if !p.obstacle_distance.is_empty() {
+                panels.push((
+                    "distance to the nearest obstacle [m]",
+                    vec![Series::new("d", &p.obstacle_distance)],
+                ));
+            }
+            plots::stacked(
+                &dir.join(format!("{name}_compliance.svg")),
+                &format!("{name}: TAPS and CBF"),
+                &panels,
+            )
+            .map_err(RunError::Output)?;
+        }
     }
     if !gap.is_empty() {
         let mut panels = vec![("rod joint gap [m]", vec![Series::new("gap", gap)])];

@@ -47,6 +47,17 @@ fn the_follower_scenarios_pass_on_rapier() {
         if !summary.passed {
             failures.push(format!("{name}: fell {} criteria {:?}", summary.fell, summary.criteria));
         }
+        // The paper's figures: force and velocity response, height, TAPS, and the distance to
+        // the obstacle wherever the CBF saw one.
+        let compliance = std::fs::read_to_string(out.join("go2_compliance.svg")).unwrap();
+        assert!(compliance.contains("gait period"), "{name}");
+        assert_eq!(
+            compliance.contains("distance to the nearest obstacle"),
+            name == "paper-cbf-box",
+            "{name}: the obstacle panel"
+        );
+        let forces = std::fs::read_to_string(out.join("go2_forces.svg")).unwrap();
+        assert!(forces.contains("estimated") && forces.contains("F_y [N]"), "{name}");
         let _ = std::fs::remove_dir_all(out);
     }
     assert!(failures.is_empty(), "{failures:#?}");
