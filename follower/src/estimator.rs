@@ -61,8 +61,19 @@ const GRAVITY: f64 = 9.81;
 /// Initial variance of the trunk position [m²]: the caller gives it (e.g. from kinematics at
 /// start-up), so it is known to about 10 cm.
 pub const INITIAL_POSITION_VARIANCE: f64 = 1e-2;
-/// Initial variance of the trunk velocity [(m/s)²]: 1 m/s, so a wrong start is forgotten fast.
+/// Initial variance of the trunk velocity after [`StateEstimator::reset`] [(m/s)²]: 1 m/s, so a
+/// wrong guess is forgotten fast.
 pub const INITIAL_VELOCITY_VARIANCE: f64 = 1.0;
+/// Initial variance of the trunk velocity of [`StateEstimator::new`], which starts at rest
+/// [(m/s)²]: (3 cm/s)². A robot at rest is known to be so; with the 1 (m/s)² of a reset the first
+/// trusted still-foot measurements replace the velocity outright, and at the first touchdown they
+/// are the impact's, not the trunk's: a Go2 set down 1 cm above the ground extends its stance legs
+/// at 1 m/s until they touch, and on a compliant ground (MuJoCo's) they go on extending for 20 ms
+/// while the feet sink 7 mm into it, which reads as a 0.7 m/s forward trunk velocity. The
+/// planner's velocity band then drags the reference along, and the robot is driven forward at
+/// 0.35 m/s into its first steps (measured: TAPS lowered the base at the trot's start, and with a
+/// 15 kg payload the robot fell).
+pub const AT_REST_VELOCITY_VARIANCE: f64 = 1e-3;
 /// Initial variance of each foot position [m²], as the trunk's.
 pub const INITIAL_FOOT_VARIANCE: f64 = 1e-2;
 
@@ -206,7 +217,7 @@ pub struct StateEstimator {
 
 impl StateEstimator {
     /// A filter at `position` with the feet at `feet` (both in G), at rest. The initial
-    /// covariance is diagonal: [`INITIAL_POSITION_VARIANCE`], [`INITIAL_VELOCITY_VARIANCE`] and
+    /// covariance is diagonal: [`INITIAL_POSITION_VARIANCE`], [`AT_REST_VELOCITY_VARIANCE`] and
     /// [`INITIAL_FOOT_VARIANCE`]. The noise parameters must be positive.
     pub fn new(params: EstimatorParams, position: Vector3<f64>, feet: [Vector3<f64>; 4]) -> Self {
         let mut c = MeasurementMatrix::zeros();
@@ -225,10 +236,14 @@ impl StateEstimator {
             output: EstimatorOutput { position, velocity: Vector3::zeros(), feet },
         };
         estimator.reset(position, Vector3::zeros(), feet);
+        for k in 3..6 {
+            estimator.p[(k, k)] = AT_REST_VELOCITY_VARIANCE;
+        }
         estimator
     }
 
-    /// Restarts at the given state (all in G) with the initial covariance of [`Self::new`].
+    /// Restarts at the given state (all in G) with the initial covariance of [`Self::new`] but
+    /// for the velocity's, [`INITIAL_VELOCITY_VARIANCE`]: a given velocity is a guess.
     pub fn reset(
         &mut self,
         position: Vector3<f64>,
@@ -482,6 +497,35 @@ mod tests {
         for (f, truth) in out.feet.iter().zip(&start.feet) {
             assert!((f - truth).norm() < 1e-12);
         }
+    }
+
+    #[test]
+    fn a_touchdown_impact_does_not_become_the_velocity_of_a_robot_started_at_rest() {
+        // The robot started at rest lands: for 10 ms its planted feet still move 0.7 m/s along x
+        // in the world (sinking into a compliant ground), which the still-foot measurement reads
+        // as a trunk velocity of −0.7 m/s. A robot known at rest must not take that whole.
+        let mut scene = Scene::standing();
+        let mut est = StateEstimator::new(EstimatorParams::default(), scene.position, scene.feet);
+        let impact = Vector3::new(0.7, 0.0, 0.0);
+        let rt = scene.orientation.inverse();
+        for _ in 0..5 {
+            scene.advance();
+            let mut input = scene.input([1.0; 4]);
+            for leg in &mut input.legs {
+                leg.velocity_in_base += rt * impact;
+            }
+            est.update(&input).expect("finite input");
+        }
+        let speed = est.output().velocity.norm();
+        assert!(speed < 0.2, "{speed} m/s after the impact");
+        // A reset's velocity is a guess, and the same measurements replace it.
+        est.reset(scene.position, Vector3::zeros(), scene.feet);
+        let mut input = scene.input([1.0; 4]);
+        for leg in &mut input.legs {
+            leg.velocity_in_base += rt * impact;
+        }
+        est.update(&input).expect("finite input");
+        assert!(est.output().velocity.x < -0.5, "{:?}", est.output().velocity);
     }
 
     #[test]
