@@ -4,11 +4,14 @@
 //! are named and ordered ([`robot`]), the leader's velocity command ([`command`]), the wire
 //! format, which is ROS 2 CDR ([`cdr`]), the message types in it, laid out as ROS 2 Humble
 //! defines them plus tandem's own `tandem_msgs` ([`msg`]), and the MCAP recorder that stores
-//! them as rosbag2 would ([`recorder`]). Still to come: key expressions, the clock and the Zenoh
-//! transport. This crate depends on nothing else in the workspace.
+//! them as rosbag2 would ([`recorder`]), the Zenoh key expressions ([`keys`]) and the leader
+//! link's liveness and command rules ([`link`]). This crate depends on nothing else in the
+//! workspace.
 
 pub mod cdr;
 pub mod command;
+pub mod keys;
+pub mod link;
 pub mod msg;
 pub mod recorder;
 pub mod robot;

@@ -9,7 +9,7 @@ use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{Quaternion, Vector3};
 use tandem_shared::msg::sensor_msgs::{Imu, JointState};
 use tandem_shared::msg::std_msgs::Header;
-use tandem_shared::msg::tandem_msgs::FootContacts;
+use tandem_shared::msg::tandem_msgs::{FootContacts, Heartbeat};
 
 const CDR_LE: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 
@@ -187,5 +187,30 @@ fn foot_contacts_pads_the_forces_after_the_bool_array() {
     ]
     .concat();
     assert_eq!(expected.len(), 4 + 120);
+    check_golden(&message, &expected);
+}
+
+#[test]
+fn heartbeat_aligns_its_sequence_after_the_frame_id() {
+    let message = Heartbeat {
+        header: Header::new(Time { sec: 7, nanosec: 8 }, "ld"),
+        sequence: 0x0102_0304_0506_0708,
+        round_trip_s: 0.5,
+    };
+    #[rustfmt::skip]
+    let expected = [
+        &CDR_LE[..],
+        &[
+            0x07, 0x00, 0x00, 0x00, // 0: header.stamp.sec = 7
+            0x08, 0x00, 0x00, 0x00, // 4: header.stamp.nanosec = 8
+            0x03, 0x00, 0x00, 0x00, // 8: frame_id length 3 = "ld" + NUL
+            b'l', b'd', 0x00,       // 12: "ld\0"
+            0x00,                   // 15: 1 byte of padding to 16
+            0x08, 0x07, 0x06, 0x05, 0x04, 0x03, 0x02, 0x01, // 16: sequence (uint64)
+        ],
+        &F64_0_5, // 24: round_trip_s, ends at 32
+    ]
+    .concat();
+    assert_eq!(expected.len(), 4 + 32);
     check_golden(&message, &expected);
 }

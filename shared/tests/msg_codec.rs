@@ -56,10 +56,10 @@ fn every_message_type_round_trips() {
     let mut round_trip = RoundTrip { types: Vec::new(), warm: CdrWriter::new() };
     common::visit_samples(&mut round_trip);
     let mut types = round_trip.types;
-    assert_eq!(types.len(), 21, "one sample per message type");
+    assert_eq!(types.len(), common::MESSAGE_TYPES, "one sample per message type");
     types.sort_unstable();
     types.dedup();
-    assert_eq!(types.len(), 21, "no type sampled twice");
+    assert_eq!(types.len(), common::MESSAGE_TYPES, "no type sampled twice");
 }
 
 #[test]

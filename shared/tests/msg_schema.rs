@@ -30,6 +30,8 @@ fn field_types(text: &str, package: &str) -> BTreeSet<String> {
             assert!(line.is_empty(), "not a field: {line:?}");
             continue;
         };
+        // A constant may be written `NAME=VALUE` as well as `NAME = VALUE`.
+        let name = name.split('=').next().unwrap();
         assert!(name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'), "{line:?}");
         let base = typ.split('[').next().unwrap();
         let base = base.split("<=").next().unwrap();
@@ -93,7 +95,7 @@ fn package(short_name: &str) -> &str {
 #[test]
 fn every_schema_holds_exactly_the_types_it_uses() {
     let known = all_definitions();
-    assert_eq!(known.len(), 21, "the samples cover every message type");
+    assert_eq!(known.len(), common::MESSAGE_TYPES, "the samples cover every message type");
     for (name, definition) in &known {
         let parts: Vec<_> = definition.type_name.split('/').collect();
         assert!(parts.len() == 3 && parts[1] == "msg", "{}", definition.type_name);

@@ -159,3 +159,322 @@ float64[] value
         })
     }
 }
+
+/// `tandem_msgs/msg/Heartbeat`: the leader's liveness signal, sent at a fixed rate; the follower
+/// sends each one back unchanged on the echo key, so that the leader measures the round trip on
+/// its own clock (the two robots' clocks are not synchronised).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Heartbeat {
+    /// `stamp`: the send time on the leader's clock.
+    pub header: Header,
+    /// One more than the previous heartbeat's, from 0; a gap is a lost heartbeat.
+    pub sequence: u64,
+    /// The last round trip the leader measured [s]; negative before the first echo.
+    pub round_trip_s: f64,
+}
+
+impl Message for Heartbeat {
+    const TYPE: &'static str = "tandem_msgs/msg/Heartbeat";
+    const DEFINITION: &'static str = "\
+# A leader's liveness signal, sent at a fixed rate. The follower sends each one back unchanged
+# (its echo), so that the leader measures the round trip on its own clock.
+# header.stamp is the send time on the leader's clock.
+std_msgs/Header header
+# One more than the previous heartbeat's, from 0; a gap is a lost heartbeat.
+uint64 sequence
+# The last round trip the leader measured [s]; negative before the first echo.
+float64 round_trip_s
+";
+    const FIELD_TYPES: &'static [Definition] = &[Definition::of::<Header>()];
+
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        w.write(self.sequence);
+        w.write(self.round_trip_s);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self { header: Header::read(r)?, sequence: r.read()?, round_trip_s: r.read()? })
+    }
+}
+
+/// `tandem_msgs/msg/FollowerStatus`: what the follower is doing and the health of its link to
+/// the leader and of its control loop.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FollowerStatus {
+    /// When sampled (the follower's clock).
+    pub header: Header,
+    /// One of the `MODE_*` constants.
+    pub mode: u8,
+    /// Heartbeats arrive within the timeout.
+    pub leader_alive: bool,
+    /// One-way link latency, half the leader's last round trip [s]; negative when unknown.
+    pub link_latency_s: f64,
+    /// Fraction of the heartbeats lost over the last few seconds [-].
+    pub link_loss: f64,
+    /// Heartbeats received.
+    pub heartbeats_received: u64,
+    /// Heartbeats missing from the sequence.
+    pub heartbeats_missed: u64,
+    /// Commands taken.
+    pub commands_accepted: u64,
+    /// Commands dropped as older than the command timeout.
+    pub commands_stale: u64,
+    /// Commands dropped as older than one already taken.
+    pub commands_out_of_order: u64,
+    /// Payloads that did not decode (malformed, truncated, oversized) on any key.
+    pub messages_malformed: u64,
+    /// Control ticks run.
+    pub ticks: u64,
+    /// Ticks that took longer than their period.
+    pub ticks_over_budget: u64,
+    /// Mean tick duration since the last status [s].
+    pub tick_mean_s: f64,
+    /// Longest tick since the last status [s].
+    pub tick_max_s: f64,
+}
+
+impl FollowerStatus {
+    /// Walking with the leader: its commands and the admittance move the base.
+    pub const MODE_FOLLOWING: u8 = 0;
+    /// The leader is silent: the command ramps to zero, the robot stands and stays compliant.
+    pub const MODE_LEADER_LOST: u8 = 1;
+    /// A force beyond what the feet can resist: stopping under control, commands ignored.
+    pub const MODE_STOPPING: u8 = 2;
+    /// Joint damping only (shut down, or the controller could not produce a command).
+    pub const MODE_DAMPING: u8 = 3;
+}
+
+impl Message for FollowerStatus {
+    const TYPE: &'static str = "tandem_msgs/msg/FollowerStatus";
+    const DEFINITION: &'static str = "\
+# The follower's mode and the health of its leader link and of its control loop.
+uint8 MODE_FOLLOWING=0
+uint8 MODE_LEADER_LOST=1
+uint8 MODE_STOPPING=2
+uint8 MODE_DAMPING=3
+# header.stamp is the follower's clock.
+std_msgs/Header header
+# FOLLOWING: the leader's commands and the admittance move the base. LEADER_LOST: the leader is
+# silent; the command ramps to zero, the robot stands and stays compliant. STOPPING: a force
+# beyond what the feet can resist; commands are ignored. DAMPING: joint damping only.
+uint8 mode
+# Heartbeats arrive within the timeout.
+bool leader_alive
+# One-way link latency, half the leader's last round trip [s]; negative when unknown.
+float64 link_latency_s
+# Fraction of the heartbeats lost over the last few seconds.
+float64 link_loss
+uint64 heartbeats_received
+# Heartbeats missing from the sequence.
+uint64 heartbeats_missed
+uint64 commands_accepted
+# Commands dropped as older than the command timeout, or than one already taken.
+uint64 commands_stale
+uint64 commands_out_of_order
+# Payloads that did not decode (malformed, truncated, oversized), on any key.
+uint64 messages_malformed
+uint64 ticks
+# Ticks that took longer than their period; mean and longest tick since the last status [s].
+uint64 ticks_over_budget
+float64 tick_mean_s
+float64 tick_max_s
+";
+    const FIELD_TYPES: &'static [Definition] = &[Definition::of::<Header>()];
+
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        w.write(self.mode);
+        w.write(self.leader_alive);
+        w.write(self.link_latency_s);
+        w.write(self.link_loss);
+        for count in [
+            self.heartbeats_received,
+            self.heartbeats_missed,
+            self.commands_accepted,
+            self.commands_stale,
+            self.commands_out_of_order,
+            self.messages_malformed,
+            self.ticks,
+            self.ticks_over_budget,
+        ] {
+            w.write(count);
+        }
+        w.write(self.tick_mean_s);
+        w.write(self.tick_max_s);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self {
+            header: Header::read(r)?,
+            mode: r.read()?,
+            leader_alive: r.read()?,
+            link_latency_s: r.read()?,
+            link_loss: r.read()?,
+            heartbeats_received: r.read()?,
+            heartbeats_missed: r.read()?,
+            commands_accepted: r.read()?,
+            commands_stale: r.read()?,
+            commands_out_of_order: r.read()?,
+            messages_malformed: r.read()?,
+            ticks: r.read()?,
+            ticks_over_budget: r.read()?,
+            tick_mean_s: r.read()?,
+            tick_max_s: r.read()?,
+        })
+    }
+}
+
+/// `tandem_msgs/msg/GaitState`: the gait and TAPS (paper Section IV, Algorithm 1).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct GaitState {
+    /// When sampled.
+    pub header: Header,
+    /// Gait period t_g in force [s].
+    pub period_s: f64,
+    /// Stance fraction φ_st [-].
+    pub stance_fraction: f64,
+    /// Base height Algorithm 1 aims for [m].
+    pub target_height_m: f64,
+    /// TAPS stability margin h [m].
+    pub stability_margin_m: f64,
+    /// One of the `BRANCH_*` constants: which branch of Algorithm 1 ran.
+    pub taps_branch: u8,
+    /// Legs the schedule has in stance, FL, FR, RL, RR.
+    pub scheduled_stance: [bool; LEG_COUNT],
+    /// Legs the contact detector finds on the ground.
+    pub contact: [bool; LEG_COUNT],
+}
+
+impl GaitState {
+    /// h ≥ h_nom and within reach: nominal period and height.
+    pub const BRANCH_STABLE: u8 = 0;
+    /// h < h_nom or reach-limited: slow down, lower gradually.
+    pub const BRANCH_MARGINAL: u8 = 1;
+    /// h < h_min: slow down at once, lowest base.
+    pub const BRANCH_UNSTABLE: u8 = 2;
+}
+
+impl Message for GaitState {
+    const TYPE: &'static str = "tandem_msgs/msg/GaitState";
+    const DEFINITION: &'static str = "\
+# The gait and its TAPS adaptation (Algorithm 1 of the paper). Legs in the order FL, FR, RL, RR.
+uint8 BRANCH_STABLE=0
+uint8 BRANCH_MARGINAL=1
+uint8 BRANCH_UNSTABLE=2
+std_msgs/Header header
+# Gait period in force [s] and stance fraction.
+float64 period_s
+float64 stance_fraction
+# Base height Algorithm 1 aims for [m].
+float64 target_height_m
+# TAPS stability margin [m].
+float64 stability_margin_m
+# Which branch of Algorithm 1 ran: STABLE, MARGINAL (below the nominal margin or out of
+# reach) or UNSTABLE (below the minimum margin).
+uint8 taps_branch
+# Legs the schedule has in stance, and legs the contact detector finds on the ground.
+bool[4] scheduled_stance
+bool[4] contact
+";
+    const FIELD_TYPES: &'static [Definition] = &[Definition::of::<Header>()];
+
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        w.write(self.period_s);
+        w.write(self.stance_fraction);
+        w.write(self.target_height_m);
+        w.write(self.stability_margin_m);
+        w.write(self.taps_branch);
+        w.write_array(&self.scheduled_stance);
+        w.write_array(&self.contact);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self {
+            header: Header::read(r)?,
+            period_s: r.read()?,
+            stance_fraction: r.read()?,
+            target_height_m: r.read()?,
+            stability_margin_m: r.read()?,
+            taps_branch: r.read()?,
+            scheduled_stance: r.read_array()?,
+            contact: r.read_array()?,
+        })
+    }
+}
+
+/// `tandem_msgs/msg/CbfState`: the collision-avoidance barrier (paper Section II-F).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CbfState {
+    /// When sampled; `frame_id` is the frame of `obstacle` (the world).
+    pub header: Header,
+    /// An obstacle stands (seen in the crop box, or kept from a stale cloud).
+    pub has_obstacle: bool,
+    /// The last cloud is older than the stale timeout (its obstacle is kept).
+    pub stale: bool,
+    /// The nearest obstacle point, horizontal distance from the base [m]; negative without one.
+    pub distance_m: f64,
+    /// The nearest obstacle point.
+    pub obstacle: Vector3,
+    /// The barrier H; negative inside the margin.
+    pub barrier: f64,
+    /// The acceleration the barrier added along the obstacle direction [m/s²].
+    pub correction_mps2: f64,
+    /// Points of the last cloud inside the crop box.
+    pub points_in_crop: u32,
+    /// Of those, points cut as the robot's own body or the rod.
+    pub points_self_filtered: u32,
+}
+
+impl Message for CbfState {
+    const TYPE: &'static str = "tandem_msgs/msg/CbfState";
+    const DEFINITION: &'static str = "\
+# The collision-avoidance barrier (Section II-F of the paper).
+# header.frame_id is the frame of obstacle (the world).
+std_msgs/Header header
+# An obstacle stands: seen in the crop box, or kept from a stale cloud.
+bool has_obstacle
+# The last cloud is older than the stale timeout (its obstacle is kept).
+bool stale
+# Horizontal distance from the base to the nearest obstacle point [m]; negative without one.
+float64 distance_m
+geometry_msgs/Vector3 obstacle
+# The barrier H; negative inside the margin.
+float64 barrier
+# The acceleration the barrier added along the obstacle direction [m/s^2].
+float64 correction_mps2
+# Points of the last cloud inside the crop box, and those of them cut as the robot's own body
+# or the rod.
+uint32 points_in_crop
+uint32 points_self_filtered
+";
+    const FIELD_TYPES: &'static [Definition] =
+        &[Definition::of::<Header>(), Definition::of::<Vector3>()];
+
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        w.write(self.has_obstacle);
+        w.write(self.stale);
+        w.write(self.distance_m);
+        self.obstacle.write(w);
+        w.write(self.barrier);
+        w.write(self.correction_mps2);
+        w.write(self.points_in_crop);
+        w.write(self.points_self_filtered);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self {
+            header: Header::read(r)?,
+            has_obstacle: r.read()?,
+            stale: r.read()?,
+            distance_m: r.read()?,
+            obstacle: Vector3::read(r)?,
+            barrier: r.read()?,
+            correction_mps2: r.read()?,
+            points_in_crop: r.read()?,
+            points_self_filtered: r.read()?,
+        })
+    }
+}

@@ -14,7 +14,9 @@ use tandem_shared::msg::geometry_msgs::{
 use tandem_shared::msg::nav_msgs::Odometry;
 use tandem_shared::msg::sensor_msgs::{Imu, JointState, PointCloud2, PointField};
 use tandem_shared::msg::std_msgs::Header;
-use tandem_shared::msg::tandem_msgs::{FootContacts, JointCommand, Scalars};
+use tandem_shared::msg::tandem_msgs::{
+    CbfState, FollowerStatus, FootContacts, GaitState, Heartbeat, JointCommand, Scalars,
+};
 use tandem_shared::robot::JOINT_NAMES;
 
 /// What the tests need of a message type; every type in `tandem_shared::msg` is one.
@@ -54,6 +56,9 @@ pub(crate) fn twist() -> Twist {
 pub(crate) fn wrench() -> Wrench {
     Wrench { force: vector3(12.0, -3.5, 0.0), torque: vector3(0.0, 0.25, -1.0) }
 }
+
+/// How many message types `tandem_shared::msg` defines: [`visit_samples`] visits each once.
+pub(crate) const MESSAGE_TYPES: usize = 25;
 
 /// Calls `visitor` with one sample of every message type, each on its own topic.
 pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
@@ -148,6 +153,57 @@ pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
             header: header("größe"),
             name: vec!["admittance/vx".into(), "cbf/h".into(), "ü".into()],
             value: vec![0.125, -3.0, f64::INFINITY],
+        },
+    );
+    visitor.visit(
+        "/heartbeat",
+        Heartbeat { header: header("leader"), sequence: u64::MAX - 1, round_trip_s: 0.000_25 },
+    );
+    visitor.visit(
+        "/follower_status",
+        FollowerStatus {
+            header: header(""),
+            mode: FollowerStatus::MODE_LEADER_LOST,
+            leader_alive: false,
+            link_latency_s: -1.0,
+            link_loss: 0.25,
+            heartbeats_received: 1,
+            heartbeats_missed: 2,
+            commands_accepted: 3,
+            commands_stale: 4,
+            commands_out_of_order: 5,
+            messages_malformed: 6,
+            ticks: 7,
+            ticks_over_budget: 8,
+            tick_mean_s: 6.5e-5,
+            tick_max_s: 1.1e-3,
+        },
+    );
+    visitor.visit(
+        "/gait_state",
+        GaitState {
+            header: header("base"),
+            period_s: 0.3,
+            stance_fraction: 0.5,
+            target_height_m: 0.27,
+            stability_margin_m: -0.01,
+            taps_branch: GaitState::BRANCH_UNSTABLE,
+            scheduled_stance: [true, false, false, true],
+            contact: [true, true, false, true],
+        },
+    );
+    visitor.visit(
+        "/cbf_state",
+        CbfState {
+            header: header("world"),
+            has_obstacle: true,
+            stale: false,
+            distance_m: 0.35,
+            obstacle: vector3(1.2, -0.4, 0.1),
+            barrier: -0.05,
+            correction_mps2: -1.5,
+            points_in_crop: 524,
+            points_self_filtered: 9,
         },
     );
 }
