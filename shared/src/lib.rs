@@ -5,7 +5,8 @@
 //! format, which is ROS 2 CDR ([`cdr`]), the message types in it, laid out as ROS 2 Humble
 //! defines them plus tandem's own `tandem_msgs` ([`msg`]), and the MCAP recorder that stores
 //! them as rosbag2 would ([`recorder`]), the Zenoh key expressions ([`keys`]) and the leader
-//! link's liveness and command rules ([`link`]). This crate depends on nothing else in the
+//! link's liveness and command rules ([`link`]), and with the `zenoh` feature the transport
+//! (`transport`). This crate depends on nothing else in the
 //! workspace.
 
 pub mod cdr;
@@ -15,3 +16,5 @@ pub mod link;
 pub mod msg;
 pub mod recorder;
 pub mod robot;
+#[cfg(feature = "zenoh")]
+pub mod transport;
