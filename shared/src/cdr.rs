@@ -177,6 +177,15 @@ impl CdrWriter {
         Self { buf }
     }
 
+    /// An empty message (just the header) written into `buffer`, whose contents are discarded
+    /// and whose allocation is kept: lets a caller that hands each message's bytes away
+    /// ([`Self::into_bytes`]) recycle spent buffers instead of allocating one per message.
+    pub fn from_buffer(mut buffer: Vec<u8>) -> Self {
+        buffer.clear();
+        buffer.extend_from_slice(&ENCAPSULATION_CDR_LE);
+        Self { buf: buffer }
+    }
+
     /// Starts a new message, keeping the allocated capacity.
     pub fn clear(&mut self) {
         self.buf.truncate(HEADER_LEN);

@@ -5,6 +5,20 @@
 //! ([`crate::msg::Message::schema`]) named like `sensor_msgs/msg/JointState`, and messages are
 //! encapsulated CDR ([`crate::cdr`]). Chunks are zstd-compressed. Foxglove, `ros2 bag` (with the
 //! MCAP plugin) and rosbags read them.
+//!
+//! Two ways to record:
+//!
+//! * [`McapRecorder`] writes on the calling thread: for tools, tests and simulations, where a
+//!   write that waits for compression or the disk costs nothing but time.
+//! * [`RecorderThread`] gives an `McapRecorder` its own thread, for the long-running leader and
+//!   follower processes. Their control threads write through a [`RecorderHandle`], which
+//!   encodes the message, hands the bytes over through a bounded queue and never waits: a full
+//!   queue drops the message and counts it (design.md, real-time rules). The writer thread ends
+//!   a chunk and flushes the file every [`RecorderOptions::flush_every`], so that a process
+//!   killed without warning (SIGKILL, the OOM killer, an abort) still leaves a file whose
+//!   complete chunks a streaming reader ([`mcap::MessageStream`]) recovers; only the summary
+//!   (the index at the end) and the last interval are missing. [`shutdown_flag`] lets a binary
+//!   turn SIGINT and SIGTERM into a clean finish, summary included.
 
 use crate::cdr::CdrWriter;
 use crate::msg::Message;
@@ -15,6 +29,12 @@ use std::io::BufWriter;
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+
+mod shutdown;
+mod thread;
+
+pub use shutdown::shutdown_flag;
+pub use thread::{Dropped, RecorderHandle, RecorderOptions, RecorderThread};
 
 /// Why recording failed. Every variant names the file.
 #[derive(Debug, thiserror::Error)]
@@ -27,8 +47,8 @@ pub enum RecorderError {
         /// The operating system's error.
         source: std::io::Error,
     },
-    /// The MCAP writer failed (usually an I/O error while writing).
-    #[error("cannot write MCAP file {}: {source}", path.display())]
+    /// The MCAP writer failed (usually an I/O error while writing, such as a full disk).
+    #[error("cannot write MCAP file {}: {}", path.display(), describe(source))]
     Mcap {
         /// The file.
         path: PathBuf,
@@ -43,7 +63,22 @@ pub enum RecorderError {
         /// The operating system's error.
         source: std::io::Error,
     },
-    /// [`McapRecorder::channel`] was called twice for one topic.
+    /// The recording thread could not be started.
+    #[error("cannot start the recording thread for {}: {source}", path.display())]
+    Spawn {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// The recording thread is gone: [`RecorderThread::finish`] was called already, or the
+    /// thread panicked (then the file may lack its summary).
+    #[error("the recording thread for {} has stopped", path.display())]
+    Stopped {
+        /// The file.
+        path: PathBuf,
+    },
+    /// [`McapRecorder::channel`] (or [`RecorderHandle::channel`]) was called twice for one topic.
     #[error("topic {topic} is already recorded in {}", path.display())]
     DuplicateTopic {
         /// The file.
@@ -51,7 +86,8 @@ pub enum RecorderError {
         /// The topic.
         topic: String,
     },
-    /// A [`Channel`] from another recorder was passed to [`McapRecorder::write`].
+    /// A [`Channel`] from another recorder was passed to [`McapRecorder::write`]. (A
+    /// [`RecorderHandle`] reports this as [`Dropped::ForeignChannel`] instead.)
     #[error("channel for topic {topic} does not belong to the recorder of {}", path.display())]
     ForeignChannel {
         /// The file being written.
@@ -61,8 +97,19 @@ pub enum RecorderError {
     },
 }
 
-/// A typed handle to one recorded topic, from [`McapRecorder::channel`]: writing a message of
-/// the wrong type to a topic does not compile.
+/// An MCAP error with the operating system's error it wraps, if any: the `mcap` crate's own
+/// message for I/O errors does not say which (a full disk, a missing device).
+fn describe(error: &mcap::McapError) -> String {
+    match error {
+        mcap::McapError::Io(io) => format!("{error}: {io}"),
+        other => other.to_string(),
+    }
+}
+
+/// A typed handle to one recorded topic, from [`McapRecorder::channel`] or
+/// [`RecorderHandle::channel`]: writing a message of the wrong type to a topic does not compile.
+/// A channel belongs to one recording; passing it to another is an error, not a silent write to
+/// whichever topic happens to have the same index there.
 pub struct Channel<M> {
     recorder: u64,
     index: usize,
@@ -104,6 +151,11 @@ pub struct RecordingSummary {
     pub path: PathBuf,
     /// Messages written per topic, including topics with none.
     pub messages_per_topic: BTreeMap<String, u64>,
+    /// Messages given to a [`RecorderHandle`] that never reached the file: the queue was full,
+    /// the recording had failed, or the channel belonged to another recording. Written plus
+    /// dropped is every write made before finishing. Always 0 from [`McapRecorder::finish`],
+    /// whose writes either succeed or return an error.
+    pub dropped: u64,
 }
 
 impl RecordingSummary {
@@ -130,7 +182,8 @@ static NEXT_RECORDER_ID: AtomicU64 = AtomicU64::new(0);
 /// `finish` still tries to finish the file, but cannot report failure.
 ///
 /// Compression runs on the calling thread (zstd's worker threads are off), so recording never
-/// starts threads of its own; give the recorder its own thread if writes must not stall a loop.
+/// starts threads of its own; [`RecorderThread`] gives it its own thread when writes must not
+/// stall a loop.
 pub struct McapRecorder {
     id: u64,
     path: PathBuf,
@@ -189,20 +242,33 @@ impl McapRecorder {
     /// Registers `topic` for messages of type `M`. The type's schema is written once, however
     /// many topics use it. Registering a topic twice is an error.
     pub fn channel<M: Message>(&mut self, topic: &str) -> Result<Channel<M>, RecorderError> {
+        let (index, id) = self.register(M::TYPE, M::schema, topic)?;
+        Ok(self.typed_channel(index, id, topic))
+    }
+
+    /// [`Self::channel`] without the message type, for the recording thread, which receives the
+    /// type's name and schema as data. `schema` is only called for a type not seen before.
+    /// Returns the index into `topics` and the MCAP channel id.
+    fn register(
+        &mut self,
+        type_name: &'static str,
+        schema: impl FnOnce() -> String,
+        topic: &str,
+    ) -> Result<(usize, u16), RecorderError> {
         if self.topic_index.contains_key(topic) {
             return Err(RecorderError::DuplicateTopic {
                 path: self.path.clone(),
                 topic: topic.to_owned(),
             });
         }
-        let schema_id = match self.schemas.get(M::TYPE) {
+        let schema_id = match self.schemas.get(type_name) {
             Some(&id) => id,
             None => {
                 let id = self
                     .writer
-                    .add_schema(M::TYPE, "ros2msg", M::schema().as_bytes())
+                    .add_schema(type_name, "ros2msg", schema().as_bytes())
                     .map_err(|source| self.mcap_error(source))?;
-                self.schemas.insert(M::TYPE, id);
+                self.schemas.insert(type_name, id);
                 id
             }
         };
@@ -213,7 +279,12 @@ impl McapRecorder {
         let index = self.topics.len();
         self.topics.push(TopicState { topic: topic.to_owned(), messages: 0 });
         self.topic_index.insert(topic.to_owned(), index);
-        Ok(Channel { recorder: self.id, index, id, topic: topic.to_owned(), message: PhantomData })
+        Ok((index, id))
+    }
+
+    /// The typed channel for what [`Self::register`] returned.
+    fn typed_channel<M>(&self, index: usize, id: u16, topic: &str) -> Channel<M> {
+        Channel { recorder: self.id, index, id, topic: topic.to_owned(), message: PhantomData }
     }
 
     /// Writes `message` on `channel`, logged (and published) at `log_time_ns` nanoseconds on
@@ -224,29 +295,44 @@ impl McapRecorder {
         log_time_ns: u64,
         message: &M,
     ) -> Result<(), RecorderError> {
-        let Some(state) =
-            self.topics.get_mut(channel.index).filter(|_| channel.recorder == self.id)
-        else {
+        if channel.recorder != self.id || channel.index >= self.topics.len() {
             return Err(RecorderError::ForeignChannel {
                 path: self.path.clone(),
                 topic: channel.topic.clone(),
             });
-        };
-        // MCAP's sequence is 32 bits; wrapping after 4 G messages is what publishers do.
-        let sequence = state.messages as u32;
+        }
         self.buffer.clear();
         message.write(&mut self.buffer);
-        let header = MessageHeader {
-            channel_id: channel.id,
-            sequence,
-            log_time: log_time_ns,
-            publish_time: log_time_ns,
-        };
-        if let Err(source) = self.writer.write_to_known_channel(&header, self.buffer.as_bytes()) {
-            return Err(self.mcap_error(source));
-        }
-        self.topics[channel.index].messages += 1;
-        Ok(())
+        write_message(
+            &mut self.writer,
+            &mut self.topics[channel.index],
+            channel.id,
+            log_time_ns,
+            self.buffer.as_bytes(),
+        )
+        .map_err(|source| self.mcap_error(source))
+    }
+
+    /// Writes an already encoded message on the channel at `index` (into `topics`) with MCAP id
+    /// `id`; both come from [`Self::register`] of this recorder.
+    fn write_encoded(
+        &mut self,
+        index: usize,
+        id: u16,
+        log_time_ns: u64,
+        cdr: &[u8],
+    ) -> Result<(), RecorderError> {
+        write_message(&mut self.writer, &mut self.topics[index], id, log_time_ns, cdr)
+            .map_err(|source| self.mcap_error(source))
+    }
+
+    /// Ends the current chunk and hands everything written so far to the operating system, so
+    /// that if the process then dies, even by SIGKILL, a streaming reader recovers every message
+    /// written before the flush. It does not `fsync`: what the OS has not yet put on the disk is
+    /// still lost if the computer loses power. Flushing often makes smaller chunks, which
+    /// compress less well.
+    pub fn flush(&mut self) -> Result<(), RecorderError> {
+        self.writer.flush().map_err(|source| self.mcap_error(source))
     }
 
     /// Writes the summary and index, flushes the file and reports what it holds.
@@ -259,10 +345,30 @@ impl McapRecorder {
         })?;
         let messages_per_topic =
             topics.into_iter().map(|state| (state.topic, state.messages)).collect();
-        Ok(RecordingSummary { path, messages_per_topic })
+        Ok(RecordingSummary { path, messages_per_topic, dropped: 0 })
     }
 
     fn mcap_error(&self, source: mcap::McapError) -> RecorderError {
         RecorderError::Mcap { path: self.path.clone(), source }
     }
+}
+
+/// Writes one encoded message and counts it on its topic.
+fn write_message(
+    writer: &mut mcap::Writer<BufWriter<File>>,
+    topic: &mut TopicState,
+    channel_id: u16,
+    log_time_ns: u64,
+    cdr: &[u8],
+) -> Result<(), mcap::McapError> {
+    // MCAP's sequence is 32 bits; wrapping after 4 G messages is what publishers do.
+    let header = MessageHeader {
+        channel_id,
+        sequence: topic.messages as u32,
+        log_time: log_time_ns,
+        publish_time: log_time_ns,
+    };
+    writer.write_to_known_channel(&header, cdr)?;
+    topic.messages += 1;
+    Ok(())
 }
