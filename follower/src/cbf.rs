@@ -284,6 +284,23 @@ pub struct CbfOutput {
     pub obstacle: bool,
 }
 
+impl Default for CbfOutput {
+    /// No obstacle, nothing seen yet.
+    fn default() -> Self {
+        Self {
+            acceleration: Vector2::zeros(),
+            correction: 0.0,
+            h: f64::MAX,
+            gamma: f64::MAX,
+            distance_m: f64::MAX,
+            direction: Vector2::zeros(),
+            active: false,
+            stale: true,
+            obstacle: false,
+        }
+    }
+}
+
 /// Points per [`CoarseCrop::mask`]: one bit each in a `u64`.
 const CHUNK: usize = 64;
 

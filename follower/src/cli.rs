@@ -59,3 +59,89 @@ mod tests {
         assert!(err.starts_with("FR_calf_joint = -0.5"), "{err}");
     }
 }
+
+/// The arguments of `tandem-follower run`, parsed by the binary.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    /// This robot's name: the keys it answers on, and its certificate's name with --tls-dir.
+    #[arg(long, default_value = "follower")]
+    pub name: String,
+    /// The team: the namespace of every key.
+    #[arg(long, default_value = "tandem")]
+    pub team: String,
+    /// Endpoints to listen on for the leader (the follower listens, the leader dials).
+    #[arg(long, value_name = "ENDPOINT", default_value = "tcp/127.0.0.1:7447")]
+    pub listen: Vec<String>,
+    /// Endpoints to dial: the robot (a simulator serving it with `tandem-scenarios run
+    /// --distributed`).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Directory with the team's certificates (`tandem-leader pki`): ca.pem, NAME.pem, NAME.key.
+    #[arg(long, value_name = "DIR")]
+    pub tls_dir: Option<std::path::PathBuf>,
+    /// The paired leader's certificate name: only it may command this robot (needs --tls-dir).
+    #[arg(long, value_name = "NAME")]
+    pub leader: Option<String>,
+    /// A configuration file over the defaults (`follower/follower.default.toml` documents every key).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<std::path::PathBuf>,
+    /// One configuration value over the file, e.g. `--set gait.period_s=0.35` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Record the run's telemetry to this MCAP file.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<std::path::PathBuf>,
+    /// Stop after this long on the robot's clock [s]; run until SIGINT otherwise.
+    #[arg(long, value_name = "SECONDS")]
+    pub duration_s: Option<f64>,
+}
+
+impl RunArgs {
+    /// The configuration: defaults, then the file, then each `--set`.
+    pub fn follower_config(&self) -> anyhow::Result<crate::config::FollowerConfig> {
+        use crate::config::FollowerConfig;
+        let mut layers = Vec::new();
+        if let Some(path) = &self.config {
+            let origin = path.display().to_string();
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| anyhow::anyhow!("cannot read config {origin}: {e}"))?;
+            layers.push((origin.clone(), FollowerConfig::parse_layer(&text, &origin)?));
+        }
+        for text in &self.overrides {
+            layers.push((format!("--set {text}"), FollowerConfig::parse_override(text)?));
+        }
+        let layers: Vec<(&str, toml::Table)> =
+            layers.iter().map(|(name, table)| (name.as_str(), table.clone())).collect();
+        let config = FollowerConfig::layered(&layers)?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The network and recording options.
+    pub fn runtime_options(&self) -> anyhow::Result<crate::runtime::RuntimeOptions> {
+        use tandem_shared::transport::{TlsFiles, TransportConfig};
+        if self.duration_s.is_some_and(|d| !(d.is_finite() && d > 0.0)) {
+            anyhow::bail!("--duration-s: expected a positive number of seconds");
+        }
+        let tls = self.tls_dir.as_ref().map(|dir| TlsFiles {
+            ca: dir.join("ca.pem"),
+            certificate: dir.join(format!("{}.pem", self.name)),
+            private_key: dir.join(format!("{}.key", self.name)),
+        });
+        let transport = TransportConfig {
+            team: self.team.clone(),
+            listen: self.listen.clone(),
+            connect: self.connect.clone(),
+            tls,
+            commander: self.leader.clone().map(|leader| (self.name.clone(), leader)),
+        };
+        // Checked now, for a clear message before anything starts.
+        transport.zenoh_config()?;
+        Ok(crate::runtime::RuntimeOptions {
+            robot: self.name.clone(),
+            transport,
+            record: self.record.clone(),
+            duration_s: self.duration_s,
+        })
+    }
+}

@@ -322,6 +322,16 @@ pub struct PayloadConfig {
     pub half_extents_m: [f64; 3],
 }
 
+/// The leader link and telemetry of `tandem-follower run`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkConfig {
+    /// The leader counts as lost after this long without a heartbeat [s].
+    pub heartbeat_timeout_s: f64,
+    /// Rate of the status and telemetry messages [Hz].
+    pub telemetry_hz: f64,
+}
+
 /// Every parameter of the follower's control tick.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -358,6 +368,8 @@ pub struct FollowerConfig {
     pub payload: PayloadConfig,
     /// Collision avoidance.
     pub cbf: CbfConfig,
+    /// The leader link and telemetry.
+    pub link: LinkConfig,
 }
 
 impl Default for FollowerConfig {
@@ -476,6 +488,7 @@ impl Default for FollowerConfig {
                 rod_radius_m: 0.08,
                 stale_after_s: 0.5,
             },
+            link: LinkConfig { heartbeat_timeout_s: 0.3, telemetry_hz: 50.0 },
         }
     }
 }
@@ -736,6 +749,12 @@ impl FollowerConfig {
         )?;
         crate::cbf::Cbf::new(self.cbf_params(self.planner.max_acceleration_mps2[0]))
             .map_err(|problem| ConfigError::Invalid { key: "cbf", problem })?;
+        check(positive(self.link.heartbeat_timeout_s), "link.heartbeat_timeout_s", "expected > 0")?;
+        check(
+            positive(self.link.telemetry_hz) && self.link.telemetry_hz <= self.control.rate_hz,
+            "link.telemetry_hz",
+            "expected 0 < rate ≤ control.rate_hz",
+        )?;
         Ok(())
     }
 

@@ -24,7 +24,7 @@
 
 use crate::admittance::{AdmittanceLaw, AdmittanceParams};
 use crate::base_planner::{BasePlanner, BasePlannerParams, PlannerInput};
-use crate::cbf::{Cbf, Segment};
+use crate::cbf::{Cbf, CbfOutput, Segment};
 use crate::config::FollowerConfig;
 use crate::contact::{ContactDetector, ContactParams, LegContactInput};
 use crate::estimator::{EstimatorInput, EstimatorParams, LegMeasurement, StateEstimator};
@@ -95,6 +95,8 @@ pub struct FollowerStatus {
     pub compliance_acceleration: Vector2<f64>,
     /// Distance to the obstacle the CBF sees (infinite when none) [m].
     pub obstacle_distance_m: f64,
+    /// The CBF's last evaluation.
+    pub cbf: CbfOutput,
     /// The estimated trunk pose in G.
     pub pose: Isometry3<f64>,
 }
@@ -328,6 +330,7 @@ impl Follower {
                 taps: *Taps::new(taps_params).state(),
                 compliance_acceleration: Vector2::zeros(),
                 obstacle_distance_m: f64::INFINITY,
+                cbf: CbfOutput::default(),
                 pose: Isometry3::identity(),
             },
             model: quadruped,
@@ -801,6 +804,7 @@ impl Follower {
         self.status.compliance_acceleration = compliance;
         self.status.obstacle_distance_m =
             if barrier.obstacle { barrier.distance_m } else { f64::INFINITY };
+        self.status.cbf = barrier;
         self.status.pose = Isometry3::from_parts(estimate.position.into(), orientation);
         true
     }

@@ -37,6 +37,8 @@ pub mod port;
 mod quadruped;
 pub mod reactive_qp;
 pub mod report;
+pub mod robot_port;
+pub mod runtime;
 pub mod spatial;
 pub mod swing;
 pub mod taps;

@@ -3,7 +3,7 @@
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use tandem_follower::cli::{check_joint_limits, parse_numbers};
+use tandem_follower::cli::{RunArgs, check_joint_limits, parse_numbers};
 use tandem_follower::model::RobotModel;
 use tandem_follower::report::ModelReport;
 use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
@@ -19,6 +19,8 @@ struct Cli {
 enum Command {
     /// Print the model's kinematics and dynamics at one state as JSON.
     Model(ModelArgs),
+    /// Run the compliant controller: the robot over Zenoh, commands from the paired leader.
+    Run(RunArgs),
 }
 
 #[derive(Args)]
@@ -38,15 +40,62 @@ struct ModelArgs {
 }
 
 fn main() -> ExitCode {
-    let Command::Model(args) = Cli::parse().command;
-    match model(&args) {
-        Ok(json) => {
-            println!("{json}");
+    match Cli::parse().command {
+        Command::Model(args) => match model(&args) {
+            Ok(json) => {
+                println!("{json}");
+                ExitCode::SUCCESS
+            }
+            Err(err) => {
+                eprintln!("error: {err:#}");
+                ExitCode::from(2)
+            }
+        },
+        Command::Run(args) => run(&args),
+    }
+}
+
+/// Exit 0 after a clean stop, 2 for bad arguments or configuration, 3 when the run failed.
+fn run(args: &RunArgs) -> ExitCode {
+    let setup = || -> anyhow::Result<_> {
+        let config = args.follower_config()?;
+        let options = args.runtime_options()?;
+        let shutdown = tandem_shared::recorder::shutdown_flag()?;
+        Ok((config, options, shutdown))
+    };
+    let (config, options, shutdown) = match setup() {
+        Ok(setup) => setup,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            return ExitCode::from(2);
+        }
+    };
+    if options.transport.is_plain_loopback() {
+        eprintln!(
+            "tandem-follower: plain TCP on loopback: the link is neither encrypted nor \
+             authenticated (fine for a simulation on this machine; use --tls-dir otherwise)"
+        );
+    }
+    match tandem_follower::runtime::run(config, &RobotModel::go2(), &options, &shutdown) {
+        Ok(report) => {
+            eprintln!(
+                "tandem-follower: stopped at {:.3} s after {} ticks ({} fallbacks); leader: {} \
+                 commands taken, {} stale, {} out of order, {} heartbeats ({} missed); {} malformed",
+                report.time_s,
+                report.ticks,
+                report.fallbacks,
+                report.link.commands_accepted,
+                report.link.commands_stale,
+                report.link.commands_out_of_order,
+                report.link.heartbeats_received,
+                report.link.heartbeats_missed,
+                report.malformed
+            );
             ExitCode::SUCCESS
         }
         Err(err) => {
             eprintln!("error: {err:#}");
-            ExitCode::from(2)
+            ExitCode::from(3)
         }
     }
 }

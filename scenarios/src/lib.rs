@@ -19,6 +19,7 @@ pub mod mujoco_backend;
 pub mod plots;
 pub mod random;
 pub mod rapier_backend;
+pub mod remote;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;

@@ -1,0 +1,300 @@
+//! The robot port over Zenoh (design.md): a robot (the scenario runner's simulated one now, a
+//! bridge to hardware later) publishes `sensor_msgs/JointState` and `sensor_msgs/Imu` under
+//! `tandem/<team>/<robot>/robot/…` stamped on its own clock, and takes a
+//! `tandem_msgs/JointCommand` stamped with the time of the sensors it answers. The messages'
+//! conversions to and from the port's plain values are here, for both sides.
+//!
+//! A simulated robot in lock-step waits for the command that answers its sensors, and sends its
+//! sensors again until it comes (the first may go out before the follower subscribed); the
+//! follower therefore takes each stamp once ([`RobotClient::next`] drops repeats and older
+//! stamps), and answers with the same stamp.
+
+use crate::port::{ImuReading, JointReadings, Sensors};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use tandem_shared::command::JointCommand;
+use tandem_shared::keys::Topic;
+use tandem_shared::msg::builtin_interfaces::Time;
+use tandem_shared::msg::geometry_msgs;
+use tandem_shared::msg::sensor_msgs::{Imu, JointState};
+use tandem_shared::msg::std_msgs::Header;
+use tandem_shared::msg::tandem_msgs;
+use tandem_shared::robot::{JOINT_COUNT, JOINT_NAMES};
+use tandem_shared::transport::{Node, Publisher, Subscription, TransportError};
+
+/// A message that does not fit the port.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PortError {
+    /// A joint state without exactly the 12 joints, in tandem's order.
+    #[error("joint state: {0}")]
+    Joints(String),
+}
+
+/// Time in seconds as a ROS stamp (nanoseconds, rounded).
+pub fn stamp(time_s: f64) -> Time {
+    Time::from_nanos((time_s * 1e9).round() as i64)
+}
+
+/// A ROS stamp in seconds.
+pub fn seconds(time: Time) -> f64 {
+    time.to_nanos() as f64 * 1e-9
+}
+
+fn vector3(v: &Vector3<f64>) -> geometry_msgs::Vector3 {
+    geometry_msgs::Vector3 { x: v.x, y: v.y, z: v.z }
+}
+
+fn from_vector3(v: &geometry_msgs::Vector3) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+/// The joint readings as a `JointState` stamped `time_s`.
+pub fn joint_state(time_s: f64, joints: &JointReadings) -> JointState {
+    JointState {
+        header: Header::new(stamp(time_s), ""),
+        name: JOINT_NAMES.iter().map(|name| name.to_string()).collect(),
+        position: joints.position.to_vec(),
+        velocity: joints.velocity.to_vec(),
+        effort: joints.torque.to_vec(),
+    }
+}
+
+/// The IMU reading as an `Imu` stamped `time_s` in frame `imu` (the accelerometer reports
+/// specific force, as a real one does).
+pub fn imu(time_s: f64, reading: &ImuReading) -> Imu {
+    let q = reading.orientation.quaternion();
+    Imu {
+        header: Header::new(stamp(time_s), "imu"),
+        orientation: geometry_msgs::Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
+        orientation_covariance: [0.0; 9],
+        angular_velocity: vector3(&reading.angular_velocity),
+        angular_velocity_covariance: [0.0; 9],
+        linear_acceleration: vector3(&reading.specific_force),
+        linear_acceleration_covariance: [0.0; 9],
+    }
+}
+
+/// The port's sensors from a joint state and an IMU message (the joint state's stamp is the
+/// time). Names, when given, must be tandem's 12 in order; values must number 12.
+pub fn sensors(joints: &JointState, imu: &Imu) -> Result<Sensors, PortError> {
+    if !joints.name.is_empty() && joints.name.iter().map(String::as_str).ne(JOINT_NAMES) {
+        return Err(PortError::Joints(format!(
+            "names {:?} are not tandem's joint order",
+            joints.name
+        )));
+    }
+    let array = |values: &[f64], what: &str| -> Result<[f64; JOINT_COUNT], PortError> {
+        values.try_into().map_err(|_| {
+            PortError::Joints(format!("{} {what} values, expected {JOINT_COUNT}", values.len()))
+        })
+    };
+    let o = &imu.orientation;
+    Ok(Sensors {
+        time_s: seconds(joints.header.stamp),
+        joints: JointReadings {
+            position: array(&joints.position, "position")?,
+            velocity: array(&joints.velocity, "velocity")?,
+            torque: array(&joints.effort, "effort")?,
+        },
+        imu: ImuReading {
+            // A non-unit quaternion is normalised; a zero or NaN one stays non-finite and is
+            // caught by the sensor check where sensors enter the tick.
+            orientation: UnitQuaternion::new_unchecked(
+                Quaternion::new(o.w, o.x, o.y, o.z).normalize(),
+            ),
+            angular_velocity: from_vector3(&imu.angular_velocity),
+            specific_force: from_vector3(&imu.linear_acceleration),
+        },
+    })
+}
+
+/// The joint command as a message stamped `time_s`.
+pub fn joint_command_message(time_s: f64, command: &JointCommand) -> tandem_msgs::JointCommand {
+    tandem_msgs::JointCommand {
+        header: Header::new(stamp(time_s), ""),
+        position: command.position,
+        velocity: command.velocity,
+        effort: command.effort,
+        kp: command.kp,
+        kd: command.kd,
+    }
+}
+
+/// The joint command of a message.
+pub fn joint_command(message: &tandem_msgs::JointCommand) -> JointCommand {
+    JointCommand {
+        position: message.position,
+        velocity: message.velocity,
+        effort: message.effort,
+        kp: message.kp,
+        kd: message.kd,
+    }
+}
+
+/// Largest joint state or IMU payload taken (12 names and 36 values are about 700 bytes).
+const MAX_SENSOR_BYTES: usize = 4096;
+
+/// Sensor sets waiting for the control thread; the port drops and counts beyond it.
+const SENSOR_QUEUE: usize = 4;
+
+/// Pairs joint states with the IMU sample of the same stamp.
+#[derive(Default)]
+struct Pairing {
+    joints: Option<JointState>,
+    imu: Option<Imu>,
+    last_stamp: Option<Time>,
+    dropped: u64,
+    rejected: u64,
+}
+
+impl Pairing {
+    fn offer(&mut self, sender: &SyncSender<Sensors>) {
+        let (Some(joints), Some(imu)) = (&self.joints, &self.imu) else { return };
+        if joints.header.stamp != imu.header.stamp {
+            return;
+        }
+        let stamp = joints.header.stamp;
+        if self.last_stamp.is_some_and(|last| stamp.to_nanos() <= last.to_nanos()) {
+            return;
+        }
+        self.last_stamp = Some(stamp);
+        match sensors(joints, imu) {
+            Ok(sensors) => {
+                if let Err(TrySendError::Full(_)) = sender.try_send(sensors) {
+                    self.dropped += 1;
+                }
+            }
+            Err(_) => self.rejected += 1,
+        }
+    }
+}
+
+/// The follower's side of the robot port over Zenoh.
+pub struct RobotClient {
+    sensors: Receiver<Sensors>,
+    pairing: Arc<Mutex<Pairing>>,
+    commands: Publisher<tandem_msgs::JointCommand>,
+    command_message: tandem_msgs::JointCommand,
+    _subscriptions: [Subscription; 2],
+}
+
+impl RobotClient {
+    /// Subscribes to `robot`'s sensors and prepares its command publisher.
+    pub fn new(node: &Node, robot: &str) -> Result<Self, TransportError> {
+        let (sender, sensors) = std::sync::mpsc::sync_channel(SENSOR_QUEUE);
+        let pairing = Arc::new(Mutex::new(Pairing::default()));
+        let (p, s) = (Arc::clone(&pairing), sender.clone());
+        let joints = node.subscribe::<JointState, _>(
+            robot,
+            Topic::JointStates,
+            MAX_SENSOR_BYTES,
+            move |m| {
+                if let Ok(mut pairing) = p.lock() {
+                    pairing.joints = Some(m);
+                    pairing.offer(&s);
+                }
+            },
+        )?;
+        let p = Arc::clone(&pairing);
+        let imu = node.subscribe::<Imu, _>(robot, Topic::Imu, MAX_SENSOR_BYTES, move |m| {
+            if let Ok(mut pairing) = p.lock() {
+                pairing.imu = Some(m);
+                pairing.offer(&sender);
+            }
+        })?;
+        Ok(Self {
+            sensors,
+            pairing,
+            commands: node.publisher(robot, Topic::JointCommand)?,
+            command_message: tandem_msgs::JointCommand::default(),
+            _subscriptions: [joints, imu],
+        })
+    }
+
+    /// The next sensor set, waiting at most `timeout`; `None` when none came.
+    pub fn next(&self, timeout: Duration) -> Option<Sensors> {
+        match self.sensors.recv_timeout(timeout) {
+            Ok(sensors) => Some(sensors),
+            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => None,
+        }
+    }
+
+    /// Sends `command`, answering the sensors stamped `time_s`.
+    pub fn send(&mut self, time_s: f64, command: &JointCommand) -> Result<(), TransportError> {
+        self.command_message.header.stamp = stamp(time_s);
+        self.command_message.position = command.position;
+        self.command_message.velocity = command.velocity;
+        self.command_message.effort = command.effort;
+        self.command_message.kp = command.kp;
+        self.command_message.kd = command.kd;
+        self.commands.put(&self.command_message)
+    }
+
+    /// Sensor sets dropped because the control thread was behind, and joint states rejected
+    /// as not tandem's 12 joints.
+    pub fn dropped_and_rejected(&self) -> (u64, u64) {
+        self.pairing.lock().map_or((0, 0), |p| (p.dropped, p.rejected))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn readings() -> (JointReadings, ImuReading) {
+        let joints = JointReadings {
+            position: std::array::from_fn(|i| 0.1 * i as f64),
+            velocity: std::array::from_fn(|i| -0.2 * i as f64),
+            torque: std::array::from_fn(|i| 1.5 - i as f64),
+        };
+        let imu = ImuReading {
+            orientation: UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
+            angular_velocity: Vector3::new(0.01, 0.02, -0.03),
+            specific_force: Vector3::new(0.1, 0.2, 9.7),
+        };
+        (joints, imu)
+    }
+
+    #[test]
+    fn sensors_survive_the_messages() {
+        let (joints, reading) = readings();
+        let back =
+            sensors(&joint_state(12.345_678_9, &joints), &imu(12.345_678_9, &reading)).unwrap();
+        assert_eq!(back.joints, joints);
+        assert!((back.time_s - 12.345_678_9).abs() < 1e-9);
+        assert!(back.imu.orientation.angle_to(&reading.orientation) < 1e-12);
+        assert_eq!(back.imu.angular_velocity, reading.angular_velocity);
+        assert_eq!(back.imu.specific_force, reading.specific_force);
+    }
+
+    #[test]
+    fn joint_states_that_are_not_tandems_twelve_are_refused() {
+        let (joints, reading) = readings();
+        let imu = imu(0.0, &reading);
+        let mut short = joint_state(0.0, &joints);
+        short.velocity.pop();
+        assert!(sensors(&short, &imu).unwrap_err().to_string().contains("11 velocity values"));
+        let mut swapped = joint_state(0.0, &joints);
+        swapped.name.swap(0, 3);
+        assert!(sensors(&swapped, &imu).unwrap_err().to_string().contains("joint order"));
+        let mut unnamed = joint_state(0.0, &joints);
+        unnamed.name.clear();
+        assert!(sensors(&unnamed, &imu).is_ok(), "names may be left out");
+    }
+
+    #[test]
+    fn commands_survive_the_message() {
+        let command = JointCommand {
+            position: [0.5; 12],
+            velocity: [-1.0; 12],
+            effort: std::array::from_fn(|i| i as f64),
+            kp: [20.0; 12],
+            kd: [0.5; 12],
+        };
+        let message = joint_command_message(3.0, &command);
+        assert_eq!(joint_command(&message), command);
+        assert_eq!(message.header.stamp, stamp(3.0));
+    }
+}

@@ -1,0 +1,430 @@
+//! `tandem-follower run`: the controller as a process, between a robot port and a leader link
+//! over Zenoh (design.md, "Real-time rules").
+//!
+//! - The control loop runs on the calling thread, one tick per sensor set from the robot
+//!   ([`RobotClient`]), on the robot's clock: every time here is the sensors' `time_s`, so a
+//!   simulated robot's clock drives it exactly as a real one's does.
+//! - The leader link ([`LeaderLink`]) lives in Zenoh's callbacks: heartbeats and commands go
+//!   through a [`LinkMonitor`] behind a mutex held for a few arithmetic operations, and each
+//!   heartbeat is echoed back at once for the leader's round trip. While the leader is silent
+//!   for longer than `link.heartbeat_timeout_s` the controller gets no command
+//!   ([`LeaderInput::NONE`]): the planner's acceleration limit ramps the velocity to zero, and
+//!   the robot stands and stays compliant. Heartbeats coming back resume it.
+//! - Telemetry (status, estimated wrench, base twist, gait and CBF state) leaves the control
+//!   thread as a plain snapshot through a bounded queue (full: dropped and counted) to a
+//!   telemetry thread, which publishes it and records it, with every command taken, to MCAP.
+//! - On shutdown (the flag, e.g. from SIGINT) the robot is sent a damping command, the safe
+//!   state a Go2 keeps until it is commanded again.
+
+use crate::config::FollowerConfig;
+use crate::controller::{Follower, FollowerError, FollowerStatus};
+use crate::model::RobotModel;
+use crate::port::{Controller, LeaderInput, Telemetry};
+use crate::robot_port::{RobotClient, stamp};
+use nalgebra::Vector3;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tandem_shared::command::{JointCommand, VelocityCommand};
+use tandem_shared::keys::Topic;
+use tandem_shared::link::{LinkCounts, LinkMonitor};
+use tandem_shared::msg::geometry_msgs::{self, Twist, TwistStamped, Wrench, WrenchStamped};
+use tandem_shared::msg::std_msgs::Header;
+use tandem_shared::msg::tandem_msgs::{self, CbfState, GaitState, Heartbeat};
+use tandem_shared::recorder::{
+    Channel, RecorderError, RecorderHandle, RecorderOptions, RecorderThread,
+};
+use tandem_shared::transport::{Node, Publisher, Subscription, TransportConfig, TransportError};
+
+/// Why the follower process stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    /// The controller could not be built from the configuration.
+    #[error(transparent)]
+    Follower(#[from] FollowerError),
+    /// The network.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The recording.
+    #[error(transparent)]
+    Recorder(#[from] RecorderError),
+}
+
+/// How the process runs.
+#[derive(Debug, Clone)]
+pub struct RuntimeOptions {
+    /// This robot's name: the keys it answers on.
+    pub robot: String,
+    /// The network.
+    pub transport: TransportConfig,
+    /// Where to record the run (MCAP), if anywhere.
+    pub record: Option<PathBuf>,
+    /// Stop after this long on the robot's clock (a scripted trial); forever when `None` [s].
+    pub duration_s: Option<f64>,
+}
+
+/// What a run did, for the exit message.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunReport {
+    /// Control ticks run.
+    pub ticks: u64,
+    /// Ticks that ended in the damping fallback.
+    pub fallbacks: u64,
+    /// The leader link's counters.
+    pub link: LinkCounts,
+    /// Payloads that did not decode.
+    pub malformed: u64,
+    /// Telemetry snapshots dropped because the telemetry thread was behind.
+    pub telemetry_dropped: u64,
+    /// Robot time at the end [s].
+    pub time_s: f64,
+}
+
+/// Largest heartbeat or command payload taken; anything longer is malformed.
+const MAX_LINK_BYTES: usize = 256;
+
+/// The leader link: a [`LinkMonitor`] fed by Zenoh's callbacks.
+pub struct LeaderLink {
+    monitor: Arc<Mutex<LinkMonitor>>,
+    /// The robot clock as f64 bits, for stamping arrivals in the callbacks.
+    clock: Arc<AtomicU64>,
+    _subscriptions: [Subscription; 2],
+}
+
+impl LeaderLink {
+    /// Subscribes to `robot`'s heartbeats (echoing each) and velocity commands.
+    pub fn new(node: &Node, robot: &str, config: &FollowerConfig) -> Result<Self, TransportError> {
+        let monitor = Arc::new(Mutex::new(LinkMonitor::new(
+            config.link.heartbeat_timeout_s,
+            config.control.command_timeout_s,
+        )));
+        let clock = Arc::new(AtomicU64::new(f64::NEG_INFINITY.to_bits()));
+        let mut echo: Publisher<Heartbeat> = node.publisher(robot, Topic::HeartbeatEcho)?;
+        let (m, c) = (Arc::clone(&monitor), Arc::clone(&clock));
+        let heartbeats =
+            node.subscribe::<Heartbeat, _>(robot, Topic::Heartbeat, MAX_LINK_BYTES, move |beat| {
+                // Echo first: the round trip should not include the bookkeeping.
+                let _ = echo.put(&beat);
+                let now = f64::from_bits(c.load(Ordering::Relaxed));
+                if let Ok(mut monitor) = m.lock() {
+                    let sent = crate::robot_port::seconds(beat.header.stamp);
+                    monitor.on_heartbeat(now, sent, beat.sequence, beat.round_trip_s);
+                }
+            })?;
+        let (m, c) = (Arc::clone(&monitor), Arc::clone(&clock));
+        let commands =
+            node.subscribe::<TwistStamped, _>(robot, Topic::CmdVel, MAX_LINK_BYTES, move |cmd| {
+                let now = f64::from_bits(c.load(Ordering::Relaxed));
+                let command = VelocityCommand {
+                    vx: cmd.twist.linear.x,
+                    vy: cmd.twist.linear.y,
+                    yaw_rate: cmd.twist.angular.z,
+                };
+                if let Ok(mut monitor) = m.lock() {
+                    monitor.on_command(now, crate::robot_port::seconds(cmd.header.stamp), command);
+                }
+            })?;
+        Ok(Self { monitor, clock, _subscriptions: [heartbeats, commands] })
+    }
+
+    /// Sets the clock the callbacks stamp arrivals with, and returns the leader's input at
+    /// `time_s` and whether the leader is alive.
+    pub fn input(&self, time_s: f64) -> (LeaderInput, bool) {
+        self.clock.store(time_s.to_bits(), Ordering::Relaxed);
+        let Ok(monitor) = self.monitor.lock() else { return (LeaderInput::NONE, false) };
+        let input = monitor
+            .command(time_s)
+            .map_or(LeaderInput::NONE, |(command, age_s)| LeaderInput { command, age_s });
+        (input, monitor.leader_alive(time_s))
+    }
+
+    /// Counters, latency and loss.
+    pub fn health(&self) -> (LinkCounts, Option<f64>, f64) {
+        self.monitor
+            .lock()
+            .map_or((LinkCounts::default(), None, 0.0), |m| (m.counts(), m.latency_s(), m.loss()))
+    }
+}
+
+/// What the control thread hands the telemetry thread.
+#[derive(Debug, Clone, Copy)]
+struct Snapshot {
+    time_s: f64,
+    mode: u8,
+    leader_alive: bool,
+    status: FollowerStatus,
+    telemetry: Telemetry,
+    stance_fraction: f64,
+    link: LinkCounts,
+    latency_s: Option<f64>,
+    loss: f64,
+    malformed: u64,
+    ticks_over_budget: u64,
+    tick_mean_s: f64,
+    tick_max_s: f64,
+}
+
+/// Telemetry snapshots waiting for the telemetry thread.
+const TELEMETRY_QUEUE: usize = 64;
+
+/// The telemetry side: publishers and the recording, on their own thread.
+struct TelemetrySink {
+    status: Publisher<tandem_msgs::FollowerStatus>,
+    wrench: Publisher<WrenchStamped>,
+    twist: Publisher<TwistStamped>,
+    gait: Publisher<GaitState>,
+    cbf: Publisher<CbfState>,
+    recorder: Option<Recording>,
+}
+
+/// The run's MCAP file, written on the recorder's own thread and flushed every second, so that
+/// even a killed run leaves its complete chunks.
+struct Recording {
+    thread: RecorderThread,
+    handle: RecorderHandle,
+    status: Channel<tandem_msgs::FollowerStatus>,
+    wrench: Channel<WrenchStamped>,
+    twist: Channel<TwistStamped>,
+    gait: Channel<GaitState>,
+    cbf: Channel<CbfState>,
+}
+
+fn vector3(v: &Vector3<f64>) -> geometry_msgs::Vector3 {
+    geometry_msgs::Vector3 { x: v.x, y: v.y, z: v.z }
+}
+
+impl TelemetrySink {
+    fn new(node: &Node, robot: &str, record: Option<&PathBuf>) -> Result<Self, RuntimeError> {
+        let recorder = match record {
+            None => None,
+            Some(path) => {
+                let thread = RecorderThread::spawn(path, RecorderOptions::default())?;
+                let handle = thread.handle();
+                let topic = |t: &str| format!("/{robot}/{t}");
+                Some(Recording {
+                    status: handle.channel(&topic("status"))?,
+                    wrench: handle.channel(&topic("estimated_wrench"))?,
+                    twist: handle.channel(&topic("base_twist"))?,
+                    gait: handle.channel(&topic("gait_state"))?,
+                    cbf: handle.channel(&topic("cbf_state"))?,
+                    handle,
+                    thread,
+                })
+            }
+        };
+        Ok(Self {
+            status: node.publisher(robot, Topic::Status)?,
+            wrench: node.publisher(robot, Topic::EstimatedWrench)?,
+            twist: node.publisher(robot, Topic::BaseTwist)?,
+            gait: node.publisher(robot, Topic::GaitState)?,
+            cbf: node.publisher(robot, Topic::CbfState)?,
+            recorder,
+        })
+    }
+
+    /// Publishes and records one snapshot. Neither a network error (the link may come back)
+    /// nor a full recorder queue (counted in the recording's summary) stops the run.
+    fn publish(&mut self, s: &Snapshot) {
+        let header = |frame: &str| Header::new(stamp(s.time_s), frame);
+        let status = tandem_msgs::FollowerStatus {
+            header: header(""),
+            mode: s.mode,
+            leader_alive: s.leader_alive,
+            link_latency_s: s.latency_s.unwrap_or(-1.0),
+            link_loss: s.loss,
+            heartbeats_received: s.link.heartbeats_received,
+            heartbeats_missed: s.link.heartbeats_missed,
+            commands_accepted: s.link.commands_accepted,
+            commands_stale: s.link.commands_stale,
+            commands_out_of_order: s.link.commands_out_of_order,
+            messages_malformed: s.malformed,
+            ticks: s.status.ticks,
+            ticks_over_budget: s.ticks_over_budget,
+            tick_mean_s: s.tick_mean_s,
+            tick_max_s: s.tick_max_s,
+        };
+        let wrench = WrenchStamped {
+            header: header("world"),
+            wrench: Wrench {
+                force: vector3(&s.telemetry.base_force),
+                torque: vector3(&Vector3::zeros()),
+            },
+        };
+        let twist = TwistStamped {
+            header: header("world"),
+            twist: Twist {
+                linear: vector3(&s.telemetry.velocity),
+                angular: vector3(&Vector3::zeros()),
+            },
+        };
+        let taps = &s.status.taps;
+        let gait = GaitState {
+            header: header(""),
+            period_s: s.telemetry.gait_period_s,
+            stance_fraction: s.stance_fraction,
+            target_height_m: taps.height_m,
+            stability_margin_m: taps.margin_m,
+            taps_branch: match taps.branch {
+                crate::taps::TapsBranch::Stable => GaitState::BRANCH_STABLE,
+                crate::taps::TapsBranch::Marginal => GaitState::BRANCH_MARGINAL,
+                crate::taps::TapsBranch::Unstable => GaitState::BRANCH_UNSTABLE,
+            },
+            scheduled_stance: s.status.stance,
+            contact: s.status.contact_probability.map(|p| p >= 0.5),
+        };
+        let barrier = &s.status.cbf;
+        let position = s.status.pose.translation.vector;
+        let obstacle = position.xy() + barrier.direction * barrier.distance_m.min(1e6);
+        let cbf = CbfState {
+            header: header("world"),
+            has_obstacle: barrier.obstacle,
+            stale: barrier.stale,
+            distance_m: if barrier.obstacle { barrier.distance_m } else { -1.0 },
+            obstacle: vector3(&Vector3::new(obstacle.x, obstacle.y, position.z)),
+            barrier: if barrier.obstacle { barrier.h } else { 0.0 },
+            correction_mps2: barrier.correction,
+            points_in_crop: 0,
+            points_self_filtered: 0,
+        };
+        let _ = self.status.put(&status);
+        let _ = self.wrench.put(&wrench);
+        let _ = self.twist.put(&twist);
+        let _ = self.gait.put(&gait);
+        let _ = self.cbf.put(&cbf);
+        if let Some(r) = &self.recorder {
+            let t = (s.time_s * 1e9).max(0.0) as u64;
+            let _ = r.handle.write(&r.status, t, &status);
+            let _ = r.handle.write(&r.wrench, t, &wrench);
+            let _ = r.handle.write(&r.twist, t, &twist);
+            let _ = r.handle.write(&r.gait, t, &gait);
+            let _ = r.handle.write(&r.cbf, t, &cbf);
+        }
+    }
+
+    fn run(mut self, snapshots: Receiver<Snapshot>) -> Result<(), RecorderError> {
+        for snapshot in snapshots {
+            self.publish(&snapshot);
+        }
+        if let Some(r) = self.recorder {
+            r.thread.finish()?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs the follower until `shutdown` is set (or `duration_s` of robot time has passed).
+pub fn run(
+    config: FollowerConfig,
+    model: &RobotModel,
+    options: &RuntimeOptions,
+    shutdown: &AtomicBool,
+) -> Result<RunReport, RuntimeError> {
+    let mut follower = Follower::new(config.clone(), model)?;
+    let node = Node::open(&options.transport)?;
+    let mut robot = RobotClient::new(&node, &options.robot)?;
+    let leader = LeaderLink::new(&node, &options.robot, &config)?;
+    let sink = TelemetrySink::new(&node, &options.robot, options.record.as_ref())?;
+    let (snapshots, receiver): (SyncSender<Snapshot>, _) =
+        std::sync::mpsc::sync_channel(TELEMETRY_QUEUE);
+    let telemetry = std::thread::Builder::new()
+        .name("telemetry".into())
+        .spawn(move || sink.run(receiver))
+        .map_err(|e| {
+            RuntimeError::Transport(TransportError::Zenoh(format!("telemetry thread: {e}")))
+        })?;
+
+    let period_s = 1.0 / config.control.rate_hz;
+    let telemetry_every =
+        (config.control.rate_hz / config.link.telemetry_hz).round().max(1.0) as u64;
+    let damping = JointCommand { kd: [config.control.fallback_damping; 12], ..JointCommand::OFF };
+    let mut command = JointCommand::OFF;
+    let mut report = RunReport {
+        ticks: 0,
+        fallbacks: 0,
+        link: LinkCounts::default(),
+        malformed: 0,
+        telemetry_dropped: 0,
+        time_s: 0.0,
+    };
+    let (mut tick_sum_s, mut tick_max_s, mut ticks_in_window, mut over_budget) =
+        (0.0, 0.0f64, 0u64, 0u64);
+    let mut start_s = None;
+    while !shutdown.load(Ordering::Relaxed) {
+        let Some(sensors) = robot.next(Duration::from_millis(100)) else { continue };
+        let now = sensors.time_s;
+        let start = *start_s.get_or_insert(now);
+        report.time_s = now;
+        let (input, alive) = leader.input(now);
+        let fallbacks_before = follower.status().fallbacks;
+        let began = Instant::now();
+        follower.tick(&sensors, &input, &mut command);
+        let took_s = began.elapsed().as_secs_f64();
+        robot.send(now, &command)?;
+        tick_sum_s += took_s;
+        tick_max_s = tick_max_s.max(took_s);
+        ticks_in_window += 1;
+        over_budget += u64::from(took_s > period_s);
+        let status = *follower.status();
+        if status.ticks % telemetry_every == 0 {
+            let (link, latency_s, loss) = leader.health();
+            let mode = if status.fallbacks > fallbacks_before {
+                tandem_msgs::FollowerStatus::MODE_DAMPING
+            } else if alive {
+                tandem_msgs::FollowerStatus::MODE_FOLLOWING
+            } else {
+                tandem_msgs::FollowerStatus::MODE_LEADER_LOST
+            };
+            let snapshot = Snapshot {
+                time_s: now,
+                mode,
+                leader_alive: alive,
+                status,
+                telemetry: follower.telemetry().unwrap_or(Telemetry {
+                    base_force: Vector3::zeros(),
+                    target_height_m: 0.0,
+                    gait_period_s: 0.0,
+                    stability_margin_m: 0.0,
+                    obstacle_distance_m: f64::INFINITY,
+                    velocity: Vector3::zeros(),
+                }),
+                stance_fraction: config.gait.stance_fraction,
+                link,
+                latency_s,
+                loss,
+                malformed: node.malformed(),
+                ticks_over_budget: over_budget,
+                tick_mean_s: tick_sum_s / ticks_in_window as f64,
+                tick_max_s,
+            };
+            if snapshots.try_send(snapshot).is_err() {
+                report.telemetry_dropped += 1;
+            }
+            (tick_sum_s, tick_max_s, ticks_in_window) = (0.0, 0.0, 0);
+        }
+        if options.duration_s.is_some_and(|d| now - start >= d) {
+            break;
+        }
+    }
+    // Leave the robot safe: damping answers the last sensors (a simulator in lock-step is
+    // waiting for that answer).
+    robot.send(report.time_s, &damping)?;
+    drop(snapshots);
+    let recorded = telemetry.join();
+    let status = follower.status();
+    report.ticks = status.ticks;
+    report.fallbacks = status.fallbacks;
+    report.link = leader.health().0;
+    report.malformed = node.malformed();
+    match recorded {
+        Ok(result) => result?,
+        Err(_) => {
+            return Err(RuntimeError::Transport(TransportError::Zenoh(
+                "the telemetry thread panicked".into(),
+            )));
+        }
+    }
+    let _ = node.close();
+    Ok(report)
+}

@@ -1,0 +1,204 @@
+//! A simulated robot served over Zenoh to a real `tandem-follower run` process (the robot port
+//! of `tandem_follower::robot_port`), for `tandem-scenarios run --distributed`.
+//!
+//! [`RemoteFollower`] is a [`Controller`] to the runner: each tick it publishes the sensors and
+//! waits for the joint command that answers them (the same stamp), sending the sensors again
+//! every [`RESEND`] until it comes; the simulation is therefore in lock-step with the process,
+//! however fast either runs. LiDAR clouds are published as they are taken, and the follower's
+//! telemetry (estimated wrench, base twist, gait and CBF state) comes back for the metrics.
+
+use crate::controller::{Controller, LeaderInput, Sensors};
+use nalgebra::Vector3;
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tandem_follower::port::Telemetry;
+use tandem_follower::robot_port::{self, joint_command, stamp};
+use tandem_shared::command::JointCommand;
+use tandem_shared::keys::Topic;
+use tandem_shared::msg::Message;
+use tandem_shared::msg::builtin_interfaces::Time;
+use tandem_shared::msg::geometry_msgs::{TwistStamped, WrenchStamped};
+use tandem_shared::msg::sensor_msgs::{Imu, JointState, PointCloud2};
+use tandem_shared::msg::std_msgs::Header;
+use tandem_shared::msg::tandem_msgs::{self, CbfState, GaitState};
+use tandem_shared::transport::{Node, Publisher, Subscription, TransportError};
+
+/// How often unanswered sensors are sent again.
+pub const RESEND: Duration = Duration::from_millis(100);
+
+/// Largest telemetry payload taken.
+const MAX_TELEMETRY_BYTES: usize = 1024;
+
+/// The follower's telemetry as last received.
+#[derive(Debug, Clone, Copy)]
+struct Latest {
+    telemetry: Telemetry,
+    received: bool,
+}
+
+/// Subscribes to one telemetry topic of robot `name`, applying each message to `latest`.
+fn keep<M: Message + Send + 'static>(
+    node: &Node,
+    name: &str,
+    topic: Topic,
+    latest: &Arc<Mutex<Latest>>,
+    apply: fn(&mut Telemetry, &M),
+) -> Result<Subscription, TransportError> {
+    let latest = Arc::clone(latest);
+    node.subscribe::<M, _>(name, topic, MAX_TELEMETRY_BYTES, move |message| {
+        if let Ok(mut l) = latest.lock() {
+            apply(&mut l.telemetry, &message);
+            l.received = true;
+        }
+    })
+}
+
+/// The runner's stand-in for a follower that runs in another process.
+pub struct RemoteFollower {
+    rate_hz: f64,
+    timeout: Duration,
+    joint_states: Publisher<JointState>,
+    imu: Publisher<Imu>,
+    lidar: Publisher<PointCloud2>,
+    clock: Publisher<Time>,
+    commands: Receiver<tandem_msgs::JointCommand>,
+    latest: Arc<Mutex<Latest>>,
+    failure: Option<String>,
+    _subscriptions: Vec<Subscription>,
+}
+
+impl RemoteFollower {
+    /// Serves robot `name` on `node`, ticking at `rate_hz`; a follower silent for `timeout`
+    /// fails the run.
+    pub fn new(
+        node: &Node,
+        name: &str,
+        rate_hz: f64,
+        timeout: Duration,
+    ) -> Result<Self, TransportError> {
+        let (sender, commands) = std::sync::mpsc::sync_channel(16);
+        let on_command = node.subscribe::<tandem_msgs::JointCommand, _>(
+            name,
+            Topic::JointCommand,
+            2048,
+            move |command| {
+                let _ = sender.try_send(command);
+            },
+        )?;
+        let latest = Arc::new(Mutex::new(Latest {
+            telemetry: Telemetry {
+                base_force: Vector3::zeros(),
+                target_height_m: f64::NAN,
+                gait_period_s: f64::NAN,
+                stability_margin_m: f64::NAN,
+                obstacle_distance_m: f64::INFINITY,
+                velocity: Vector3::zeros(),
+            },
+            received: false,
+        }));
+        let subscriptions = vec![
+            on_command,
+            keep(node, name, Topic::EstimatedWrench, &latest, |t, m: &WrenchStamped| {
+                let f = &m.wrench.force;
+                t.base_force = Vector3::new(f.x, f.y, f.z);
+            })?,
+            keep(node, name, Topic::BaseTwist, &latest, |t, m: &TwistStamped| {
+                let l = &m.twist.linear;
+                t.velocity = Vector3::new(l.x, l.y, l.z);
+            })?,
+            keep(node, name, Topic::GaitState, &latest, |t, m: &GaitState| {
+                t.gait_period_s = m.period_s;
+                t.target_height_m = m.target_height_m;
+                t.stability_margin_m = m.stability_margin_m;
+            })?,
+            keep(node, name, Topic::CbfState, &latest, |t, m: &CbfState| {
+                t.obstacle_distance_m = if m.has_obstacle { m.distance_m } else { f64::INFINITY };
+            })?,
+        ];
+        Ok(Self {
+            rate_hz,
+            timeout,
+            joint_states: node.publisher(name, Topic::JointStates)?,
+            imu: node.publisher(name, Topic::Imu)?,
+            lidar: node.publisher(name, Topic::Lidar)?,
+            clock: node.clock_publisher()?,
+            commands,
+            latest,
+            failure: None,
+            _subscriptions: subscriptions,
+        })
+    }
+
+    /// Why the remote follower failed, once it has.
+    pub fn failure(&self) -> Option<&str> {
+        self.failure.as_deref()
+    }
+
+    fn exchange(&mut self, sensors: &Sensors) -> Result<JointCommand, String> {
+        let joints = robot_port::joint_state(sensors.time_s, &sensors.joints);
+        let imu = robot_port::imu(sensors.time_s, &sensors.imu);
+        let wanted = stamp(sensors.time_s);
+        let give_up = Instant::now() + self.timeout;
+        loop {
+            let send = |e: TransportError| format!("cannot send the sensors: {e}");
+            self.clock.put(&wanted).map_err(send)?;
+            self.joint_states.put(&joints).map_err(send)?;
+            self.imu.put(&imu).map_err(send)?;
+            let resend_at = Instant::now() + RESEND;
+            loop {
+                let now = Instant::now();
+                if now >= give_up {
+                    return Err(format!(
+                        "no joint command answered the sensors of t = {:.3} s within {:.1} s \
+                         (is tandem-follower running and connected?)",
+                        sensors.time_s,
+                        self.timeout.as_secs_f64()
+                    ));
+                }
+                match self.commands.recv_timeout(resend_at.min(give_up) - now) {
+                    Ok(message) if message.header.stamp == wanted => {
+                        return Ok(joint_command(&message));
+                    }
+                    // An answer to older sensors (a resend crossed it): wait for ours.
+                    Ok(_) => {}
+                    Err(RecvTimeoutError::Timeout) => break,
+                    Err(RecvTimeoutError::Disconnected) => {
+                        return Err("the command subscription ended".into());
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl Controller for RemoteFollower {
+    fn rate_hz(&self) -> f64 {
+        self.rate_hz
+    }
+
+    /// Sends the sensors and returns the follower's answer. The leader input is not used: the
+    /// leader is its own process. After a failure every tick gives no torque, and the runner
+    /// reads the failure with [`RemoteFollower::failure`].
+    fn tick(&mut self, sensors: &Sensors, _leader: &LeaderInput, command: &mut JointCommand) {
+        if self.failure.is_some() {
+            *command = JointCommand::OFF;
+            return;
+        }
+        match self.exchange(sensors) {
+            Ok(answer) => *command = answer,
+            Err(problem) => {
+                self.failure = Some(problem);
+                *command = JointCommand::OFF;
+            }
+        }
+    }
+
+    fn lidar(&mut self, time_s: f64, points: &[[f32; 3]]) {
+        let _ = self.lidar.put(&PointCloud2::from_xyz(Header::new(stamp(time_s), "lidar"), points));
+    }
+
+    fn telemetry(&self) -> Option<Telemetry> {
+        self.latest.lock().ok().filter(|l| l.received).map(|l| l.telemetry)
+    }
+}
