@@ -6,14 +6,16 @@
 //! defines them plus tandem's own `tandem_msgs` ([`msg`]), and the MCAP recorder that stores
 //! them as rosbag2 would ([`recorder`]), the Zenoh key expressions ([`keys`]) and the leader
 //! link's liveness and command rules ([`link`]), and with the `zenoh` feature the transport
-//! (`transport`). This crate depends on nothing else in the
-//! workspace.
+//! (`transport`) and the team PKI for its mutual TLS (`pki`). This crate depends on nothing
+//! else in the workspace.
 
 pub mod cdr;
 pub mod command;
 pub mod keys;
 pub mod link;
 pub mod msg;
+#[cfg(feature = "zenoh")]
+pub mod pki;
 pub mod recorder;
 pub mod robot;
 #[cfg(feature = "zenoh")]

@@ -1,0 +1,375 @@
+//! The team's PKI: one CA per team and one certificate per node, for the transport's mutual TLS
+//! ([`crate::transport::TlsFiles`]) and its access control, which admits commands by the peer
+//! certificate's common name.
+//!
+//! - [`init`] makes the team CA (`ca.pem`, `ca.key`): an EC P-256 key, common name
+//!   `tandem <team> CA`. It never overwrites a CA: a new CA would silently cut every node
+//!   issued by the old one off the team.
+//! - [`issue`] signs a node's certificate (`<name>.pem`, `<name>.key`) with that CA: common
+//!   name = the node's name (what [`crate::transport::TransportConfig::commander`] names),
+//!   subject alternative names = the hosts it is reached at (Zenoh's TLS checks the dialled
+//!   host against them), extended key usage serverAuth and clientAuth (every node is both: the
+//!   follower listens, the leader dials, and both present certificates). Issuing again for a
+//!   name replaces its files: that is how a node gets new hosts or a new key.
+//! - Private keys are written with mode 0600 on Unix, and every file is written to a
+//!   temporary file in the same directory and renamed, so that a crash or a full disk never
+//!   leaves a half-written certificate or key where the transport would read it.
+//! - Validity: from 2000-01-01, so that a robot whose clock has not been set yet (no network
+//!   time at boot) still accepts the certificates, to [`VALIDITY_YEARS`] after issuing.
+
+use crate::keys::{NameError, TeamKeys, Topic};
+use crate::transport::TlsFiles;
+use rcgen::{
+    BasicConstraints, CertificateParams, DistinguishedName, DnType, ExtendedKeyUsagePurpose, IsCa,
+    Issuer, KeyPair, KeyUsagePurpose, PKCS_ECDSA_P256_SHA256, PublicKeyData, SanType,
+};
+use std::io::Write;
+use std::net::IpAddr;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, SystemTime};
+
+/// The CA certificate's file name in a PKI directory.
+pub const CA_CERTIFICATE: &str = "ca.pem";
+/// The CA private key's file name in a PKI directory.
+pub const CA_KEY: &str = "ca.key";
+/// The hosts a certificate is issued for when none are given: a node on this machine.
+pub const DEFAULT_HOSTS: [&str; 2] = ["localhost", "127.0.0.1"];
+/// How long certificates are valid after they are issued. Long, because a field robot is
+/// re-issued by hand; short enough that a lost robot's certificate does not outlive the team.
+pub const VALIDITY_YEARS: u64 = 10;
+
+/// Why a PKI operation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum PkiError {
+    /// A team or node name that is not a valid key chunk.
+    #[error(transparent)]
+    Name(#[from] NameError),
+    /// A node name that would clash with the CA's own files.
+    #[error("node name '{0}' is reserved for the team CA's files")]
+    ReservedName(String),
+    /// A host that is neither an IP address nor a DNS name.
+    #[error("host '{0}' is neither an IP address nor a DNS name")]
+    Host(String),
+    /// `init` found a CA file already there.
+    #[error("{}: a team CA is already there; refusing to overwrite it (every certificate it issued would stop working)", .0.display())]
+    CaExists(PathBuf),
+    /// `issue` or `load_ca` found no CA.
+    #[error("{}: no team CA there; create one with `tandem-leader pki init`", .0.display())]
+    MissingCa(PathBuf),
+    /// A CA file that is not what `init` writes.
+    #[error("{}: {reason}", path.display())]
+    BadCa {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// Making or signing a certificate failed.
+    #[error("certificate: {0}")]
+    Certificate(#[from] rcgen::Error),
+}
+
+fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> PkiError + '_ {
+    move |source| PkiError::Io { path: path.to_owned(), source }
+}
+
+/// The files of a team CA.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CaFiles {
+    /// The CA certificate (PEM): every node's trust root.
+    pub certificate: PathBuf,
+    /// The CA private key (PEM, PKCS#8): keep it off the robots.
+    pub private_key: PathBuf,
+}
+
+impl CaFiles {
+    /// The CA files in `dir`.
+    pub fn in_dir(dir: &Path) -> Self {
+        Self { certificate: dir.join(CA_CERTIFICATE), private_key: dir.join(CA_KEY) }
+    }
+}
+
+/// A node name is a robot name (the rule of [`crate::keys`]): the commander's certificate name
+/// is compared with it, and it names files, so it must not contain `/` or `..`.
+fn check_node_name(name: &str) -> Result<(), PkiError> {
+    // keys.rs keeps its rule private and checks robot names when it builds a key: one rule,
+    // one place.
+    TeamKeys::new("pki")?.key(name, Topic::Status)?;
+    if name == "ca" {
+        return Err(PkiError::ReservedName(name.to_owned()));
+    }
+    Ok(())
+}
+
+/// A subject alternative name for `host`: an IP address, or a DNS name (labels of letters,
+/// digits and `-`, optionally a leading `*.` wildcard).
+fn san(host: &str) -> Result<SanType, PkiError> {
+    if let Ok(ip) = host.parse::<IpAddr>() {
+        return Ok(SanType::IpAddress(ip));
+    }
+    let bad = || PkiError::Host(host.to_owned());
+    let labels = host.strip_prefix("*.").unwrap_or(host);
+    let valid = !labels.is_empty()
+        && host.len() <= 253
+        && labels.split('.').all(|label| {
+            (1..=63).contains(&label.len())
+                && !label.starts_with('-')
+                && !label.ends_with('-')
+                && label.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-')
+        });
+    if !valid {
+        return Err(bad());
+    }
+    Ok(SanType::DnsName(host.try_into().map_err(|_| bad())?))
+}
+
+/// Validity as module doc says: from 2000-01-01 to [`VALIDITY_YEARS`] from now.
+fn set_validity(params: &mut CertificateParams) {
+    let now = SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).unwrap_or_default();
+    params.not_before = rcgen::date_time_ymd(2000, 1, 1);
+    params.not_after = rcgen::date_time_ymd(1970, 1, 1)
+        + now
+        + Duration::from_secs(VALIDITY_YEARS * 365 * 24 * 3600);
+}
+
+/// Writes `contents` to a temporary file next to `path`, flushed to disk, with `mode` on
+/// Unix; the caller renames it into place. The temporary name is unique to this process and
+/// starts with `.`, so it is never taken for a certificate. It is created afresh (a stale one
+/// from a crash is removed first), so a key is never written through a planted symlink.
+fn write_temporary(path: &Path, contents: &str, mode: u32) -> Result<PathBuf, PkiError> {
+    let file_name = path.file_name().unwrap_or_default().to_string_lossy();
+    let temporary = path.with_file_name(format!(".{file_name}.{}.tmp", std::process::id()));
+    let _ = std::fs::remove_file(&temporary);
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create_new(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.mode(mode);
+    }
+    #[cfg(not(unix))]
+    let _ = mode;
+    let result = options.open(&temporary).and_then(|mut file| {
+        // Exactly `mode`, whatever the umask.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            file.set_permissions(std::fs::Permissions::from_mode(mode))?;
+        }
+        file.write_all(contents.as_bytes())?;
+        file.sync_all()
+    });
+    match result {
+        Ok(()) => Ok(temporary),
+        Err(source) => {
+            let _ = std::fs::remove_file(&temporary);
+            Err(PkiError::Io { path: temporary, source })
+        }
+    }
+}
+
+/// Mode of certificates: anyone may read them.
+const PUBLIC_MODE: u32 = 0o644;
+/// Mode of private keys: the owner only.
+const PRIVATE_MODE: u32 = 0o600;
+
+/// Writes `(path, contents, mode)` files: all to temporary files first, then each renamed
+/// into place (replacing what is there) or, with `no_clobber`, hard-linked into place, which
+/// fails if the file exists even when another process created it a moment ago.
+fn write_files(files: &[(&Path, &str, u32)], no_clobber: bool) -> Result<(), PkiError> {
+    let mut temporaries = Vec::with_capacity(files.len());
+    for &(path, contents, mode) in files {
+        match write_temporary(path, contents, mode) {
+            Ok(temporary) => temporaries.push(temporary),
+            Err(error) => {
+                for temporary in &temporaries {
+                    let _ = std::fs::remove_file(temporary);
+                }
+                return Err(error);
+            }
+        }
+    }
+    let mut result = Ok(());
+    for (&(path, _, _), temporary) in files.iter().zip(&temporaries) {
+        if result.is_ok() {
+            result = if no_clobber {
+                match std::fs::hard_link(temporary, path) {
+                    Ok(()) => Ok(()),
+                    Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                        Err(PkiError::CaExists(path.to_owned()))
+                    }
+                    // A file system without hard links (a FAT memory stick): check, then
+                    // rename, which only loses to a CA created in between.
+                    Err(_) if path.exists() => Err(PkiError::CaExists(path.to_owned())),
+                    Err(_) => std::fs::rename(temporary, path).map_err(io_error(path)),
+                }
+            } else {
+                std::fs::rename(temporary, path).map_err(io_error(path))
+            };
+        }
+        let _ = std::fs::remove_file(temporary);
+    }
+    result
+}
+
+/// Creates the team CA in `dir` (created if missing): `ca.pem` and `ca.key`. Refuses, naming
+/// the file, if either is already there.
+pub fn init(dir: &Path, team: &str) -> Result<CaFiles, PkiError> {
+    TeamKeys::new(team)?;
+    let files = CaFiles::in_dir(dir);
+    for path in [&files.certificate, &files.private_key] {
+        if path.exists() {
+            return Err(PkiError::CaExists(path.clone()));
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(io_error(dir))?;
+    let key = KeyPair::generate_for(&PKCS_ECDSA_P256_SHA256)?;
+    let mut params = CertificateParams::default();
+    params.distinguished_name = DistinguishedName::new();
+    params.distinguished_name.push(DnType::CommonName, format!("tandem {team} CA"));
+    // Path length 0: the CA signs nodes only, never another CA.
+    params.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
+    params.key_usages = vec![
+        KeyUsagePurpose::KeyCertSign,
+        KeyUsagePurpose::CrlSign,
+        KeyUsagePurpose::DigitalSignature,
+    ];
+    set_validity(&mut params);
+    let certificate = params.self_signed(&key)?;
+    // The key first: if the certificate cannot be placed, no CA certificate exists without
+    // its key. A stray key alone still makes `init` refuse, which asks a human to look.
+    write_files(
+        &[
+            (&files.private_key, &key.serialize_pem(), PRIVATE_MODE),
+            (&files.certificate, &certificate.pem(), PUBLIC_MODE),
+        ],
+        true,
+    )?;
+    Ok(files)
+}
+
+/// A team CA loaded back for issuing.
+pub struct TeamCa {
+    issuer: Issuer<'static, KeyPair>,
+    files: CaFiles,
+}
+
+impl std::fmt::Debug for TeamCa {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // Issuer's Debug elides the key.
+        f.debug_struct("TeamCa").field("issuer", &self.issuer).field("files", &self.files).finish()
+    }
+}
+
+/// Loads the team CA of `dir`, checking that `ca.pem` is a CA certificate and that `ca.key`
+/// is its key (a mismatched key would sign certificates that no node accepts).
+pub fn load_ca(dir: &Path) -> Result<TeamCa, PkiError> {
+    let files = CaFiles::in_dir(dir);
+    let read = |path: &PathBuf| {
+        std::fs::read_to_string(path).map_err(|source| {
+            if source.kind() == std::io::ErrorKind::NotFound {
+                PkiError::MissingCa(path.clone())
+            } else {
+                PkiError::Io { path: path.clone(), source }
+            }
+        })
+    };
+    let certificate_pem = read(&files.certificate)?;
+    let key_pem = read(&files.private_key)?;
+    let bad = |path: &PathBuf, reason: String| PkiError::BadCa { path: path.clone(), reason };
+    let key = KeyPair::from_pem(&key_pem)
+        .map_err(|e| bad(&files.private_key, format!("not a private key: {e}")))?;
+    let (_, pem) = x509_parser::pem::parse_x509_pem(certificate_pem.as_bytes())
+        .map_err(|e| bad(&files.certificate, format!("not a PEM certificate: {e}")))?;
+    let certificate =
+        pem.parse_x509().map_err(|e| bad(&files.certificate, format!("not a certificate: {e}")))?;
+    if !certificate.is_ca() {
+        return Err(bad(&files.certificate, "not a CA certificate".into()));
+    }
+    if certificate.public_key().raw != key.subject_public_key_info().as_slice() {
+        return Err(bad(&files.private_key, format!("not the key of {CA_CERTIFICATE}")));
+    }
+    let issuer = Issuer::from_ca_cert_der(&pem.contents.clone().into(), key)
+        .map_err(|e| bad(&files.certificate, e.to_string()))?;
+    Ok(TeamCa { issuer, files })
+}
+
+impl TeamCa {
+    /// The CA's files.
+    pub fn files(&self) -> &CaFiles {
+        &self.files
+    }
+
+    /// Signs a new key for node `name`, reachable at `hosts` ([`DEFAULT_HOSTS`] if empty), and
+    /// writes `<name>.pem` and `<name>.key` next to the CA, replacing earlier ones.
+    pub fn issue(&self, name: &str, hosts: &[String]) -> Result<TlsFiles, PkiError> {
+        check_node_name(name)?;
+        let default_hosts: Vec<String> = DEFAULT_HOSTS.iter().map(|h| h.to_string()).collect();
+        let hosts = if hosts.is_empty() { &default_hosts } else { hosts };
+        let mut params = CertificateParams::default();
+        params.subject_alt_names = hosts.iter().map(|h| san(h)).collect::<Result<_, _>>()?;
+        params.distinguished_name = DistinguishedName::new();
+        params.distinguished_name.push(DnType::CommonName, name);
+        params.is_ca = IsCa::ExplicitNoCa;
+        params.key_usages = vec![KeyUsagePurpose::DigitalSignature];
+        params.extended_key_usages =
+            vec![ExtendedKeyUsagePurpose::ServerAuth, ExtendedKeyUsagePurpose::ClientAuth];
+        params.use_authority_key_identifier_extension = true;
+        set_validity(&mut params);
+        let key = KeyPair::generate_for(&PKCS_ECDSA_P256_SHA256)?;
+        let certificate = params.signed_by(&key, &self.issuer)?;
+        let dir = self.files.certificate.parent().unwrap_or(Path::new("."));
+        let files = TlsFiles {
+            ca: self.files.certificate.clone(),
+            certificate: dir.join(format!("{name}.pem")),
+            private_key: dir.join(format!("{name}.key")),
+        };
+        write_files(
+            &[
+                (&files.private_key, &key.serialize_pem(), PRIVATE_MODE),
+                (&files.certificate, &certificate.pem(), PUBLIC_MODE),
+            ],
+            false,
+        )?;
+        Ok(files)
+    }
+}
+
+/// Loads the CA of `dir` and issues a certificate for `name` ([`TeamCa::issue`]).
+pub fn issue(dir: &Path, name: &str, hosts: &[String]) -> Result<TlsFiles, PkiError> {
+    // The name first: a bad name is reported even where there is no CA yet.
+    check_node_name(name)?;
+    load_ca(dir)?.issue(name, hosts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hosts_are_ip_addresses_or_dns_names() {
+        for ok in ["127.0.0.1", "::1", "localhost", "go2-f.local", "*.team.lan", "a-b.c"] {
+            san(ok).unwrap_or_else(|e| panic!("{ok}: {e}"));
+        }
+        for bad in ["", "a..b", "-a", "a_b", "h st", "é.lan", "*.", "a/b"] {
+            assert!(matches!(san(bad), Err(PkiError::Host(_))), "{bad}");
+        }
+    }
+
+    #[test]
+    fn node_names_follow_the_robot_rule_and_spare_the_ca() {
+        check_node_name("leader").unwrap();
+        check_node_name("go2-f_1").unwrap();
+        for bad in ["", "Leader", "../x", "a/b", "a.b", "ca"] {
+            assert!(check_node_name(bad).is_err(), "{bad}");
+        }
+    }
+}
