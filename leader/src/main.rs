@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tandem_leader::script::CommandScript;
 
+mod pki_cli;
+
 #[derive(Parser)]
 #[command(name = "tandem-leader", version, about = "Guides a tandem follower")]
 struct Cli {
@@ -19,11 +21,23 @@ enum Command {
         /// The script (TOML, a list of [[step]] tables).
         file: PathBuf,
     },
+    /// Make the team's certificates for mutual TLS between leader and followers.
+    Pki {
+        #[command(subcommand)]
+        command: pki_cli::PkiCommand,
+    },
 }
 
 fn main() -> ExitCode {
-    let Command::Script { file } = Cli::parse().command;
-    match CommandScript::from_file(&file) {
+    match Cli::parse().command {
+        Command::Script { file } => script(&file),
+        Command::Pki { command } => pki_cli::run(command),
+    }
+}
+
+/// Prints the command in force at each step of the script `file`.
+fn script(file: &std::path::Path) -> ExitCode {
+    match CommandScript::from_file(file) {
         Ok(script) => {
             for step in script.steps() {
                 let c = step.command;
