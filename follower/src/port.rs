@@ -122,4 +122,9 @@ pub trait Controller {
     fn telemetry(&self) -> Option<Telemetry> {
         None
     }
+    /// Why the controller can no longer control (a controller in another process that stopped
+    /// answering, say); `None` while it can.
+    fn failure(&self) -> Option<String> {
+        None
+    }
 }

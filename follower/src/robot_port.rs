@@ -11,7 +11,7 @@
 
 use crate::port::{ImuReading, JointReadings, Sensors};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tandem_shared::command::JointCommand;
@@ -215,10 +215,7 @@ impl RobotClient {
 
     /// The next sensor set, waiting at most `timeout`; `None` when none came.
     pub fn next(&self, timeout: Duration) -> Option<Sensors> {
-        match self.sensors.recv_timeout(timeout) {
-            Ok(sensors) => Some(sensors),
-            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => None,
-        }
+        self.sensors.recv_timeout(timeout).ok()
     }
 
     /// Sends `command`, answering the sensors stamped `time_s`.

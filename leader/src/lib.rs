@@ -1,5 +1,8 @@
-//! The leader: what guides a follower. So far the scripted leader ([`script`]), a timed list of
-//! velocity commands for repeatable trials; joystick and vendor-controlled robot leaders and the
-//! Zenoh link to the follower come with their issues.
+//! The leader: what guides a follower. A velocity source (a timed script, [`script`]) drives
+//! [`run`], which keeps the link to the follower ([`link`]): heartbeats, stamped commands, the
+//! round trip and the follower's status. Joystick sources and the vendor-controlled leader
+//! robot come with their issues.
 
+pub mod link;
+pub mod run;
 pub mod script;

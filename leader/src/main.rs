@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use tandem_leader::script::CommandScript;
 
 mod pki_cli;
+mod run_cli;
 
 #[derive(Parser)]
 #[command(name = "tandem-leader", version, about = "Guides a tandem follower")]
@@ -21,6 +22,8 @@ enum Command {
         /// The script (TOML, a list of [[step]] tables).
         file: PathBuf,
     },
+    /// Guide a follower over Zenoh with the commands of a script.
+    Run(run_cli::RunArgs),
     /// Make the team's certificates for mutual TLS between leader and followers.
     Pki {
         #[command(subcommand)]
@@ -32,6 +35,7 @@ fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Script { file } => script(&file),
         Command::Pki { command } => pki_cli::run(command),
+        Command::Run(args) => run_cli::execute(args),
     }
 }
 

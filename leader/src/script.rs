@@ -159,10 +159,33 @@ impl CommandScript {
     pub fn last_step_s(&self) -> f64 {
         self.steps.last().map_or(0.0, |s| s.at_s)
     }
+
+    /// The script as a file [`CommandScript::parse`] reads back to the same script.
+    pub fn to_toml(&self) -> String {
+        let mut text = String::new();
+        for step in &self.steps {
+            let c = step.command;
+            // `{:?}` prints the shortest text that reads back to the same f64.
+            text.push_str(&format!(
+                "[[step]]\nat_s = {:?}\nvx_mps = {:?}\nvy_mps = {:?}\nyaw_rate_radps = {:?}\n\n",
+                step.at_s, c.vx, c.vy, c.yaw_rate
+            ));
+        }
+        text
+    }
 }
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_script_written_out_reads_back_the_same() {
+        let text =
+            "[[step]]\nat_s = 0.0\n[[step]]\nat_s = 1.5\nvx_mps = 0.1\nyaw_rate_radps = -0.3\n";
+        let script = super::CommandScript::parse(text, "test").unwrap();
+        let again = super::CommandScript::parse(&script.to_toml(), "written").unwrap();
+        assert_eq!(again, script);
+    }
+
     use super::*;
 
     const SCRIPT: &str = "

@@ -10,6 +10,7 @@ pub mod catalog;
 pub mod closed_loop;
 pub mod controller;
 pub mod criterion;
+pub mod distributed;
 pub mod forces;
 pub mod hand;
 pub mod latency;

@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use tandem_scenarios::catalog;
+use tandem_scenarios::distributed::DistributedOptions;
 use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::Scenario;
 
@@ -36,6 +37,16 @@ enum Command {
         /// Random seed (default: the scenario's).
         #[arg(long)]
         seed: Option<u64>,
+        /// Run each follower as a `tandem-follower run` process and its scripted leader as
+        /// `tandem-leader run`, over Zenoh on loopback, the simulator serving the robots.
+        #[arg(long)]
+        distributed: bool,
+        /// With --distributed: print the processes' commands and wait for them to be started.
+        #[arg(long, requires = "distributed")]
+        wait: bool,
+        /// With --distributed: the simulator's port (followers take the next ones).
+        #[arg(long, default_value_t = 7450, requires = "distributed")]
+        base_port: u16,
     },
     /// Check a scenario file without running it.
     Validate {
@@ -52,7 +63,7 @@ enum Command {
 
 fn main() -> ExitCode {
     match Cli::parse().command {
-        Command::Run { file, out, backend, seed } => {
+        Command::Run { file, out, backend, seed, distributed, wait, base_port } => {
             let scenario =
                 match Scenario::from_file(&file).and_then(|s| runner::world_spec(&s).map(|_| s)) {
                     Ok(s) => s,
@@ -62,7 +73,12 @@ fn main() -> ExitCode {
                 BackendArg::Rapier => Backend::Rapier,
                 BackendArg::Mujoco => Backend::Mujoco,
             };
-            let options = RunOptions { backend, seed, out_dir: out, progress: true };
+            let distributed = distributed.then(|| DistributedOptions {
+                base_port,
+                wait,
+                ..DistributedOptions::default()
+            });
+            let options = RunOptions { backend, seed, out_dir: out, progress: true, distributed };
             match runner::run(&scenario, &options) {
                 Ok(summary) => {
                     println!(

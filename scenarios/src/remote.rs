@@ -27,6 +27,9 @@ use tandem_shared::transport::{Node, Publisher, Subscription, TransportError};
 /// How often unanswered sensors are sent again.
 pub const RESEND: Duration = Duration::from_millis(100);
 
+/// How long the first answer may take: the follower's process starts and connects.
+pub const STARTUP_TIMEOUT: Duration = Duration::from_secs(60);
+
 /// Largest telemetry payload taken.
 const MAX_TELEMETRY_BYTES: usize = 1024;
 
@@ -65,12 +68,13 @@ pub struct RemoteFollower {
     commands: Receiver<tandem_msgs::JointCommand>,
     latest: Arc<Mutex<Latest>>,
     failure: Option<String>,
+    answered: bool,
     _subscriptions: Vec<Subscription>,
 }
 
 impl RemoteFollower {
     /// Serves robot `name` on `node`, ticking at `rate_hz`; a follower silent for `timeout`
-    /// fails the run.
+    /// fails the run ([`STARTUP_TIMEOUT`] for its first answer, while its process starts).
     pub fn new(
         node: &Node,
         name: &str,
@@ -126,20 +130,16 @@ impl RemoteFollower {
             commands,
             latest,
             failure: None,
+            answered: false,
             _subscriptions: subscriptions,
         })
-    }
-
-    /// Why the remote follower failed, once it has.
-    pub fn failure(&self) -> Option<&str> {
-        self.failure.as_deref()
     }
 
     fn exchange(&mut self, sensors: &Sensors) -> Result<JointCommand, String> {
         let joints = robot_port::joint_state(sensors.time_s, &sensors.joints);
         let imu = robot_port::imu(sensors.time_s, &sensors.imu);
         let wanted = stamp(sensors.time_s);
-        let give_up = Instant::now() + self.timeout;
+        let give_up = Instant::now() + if self.answered { self.timeout } else { STARTUP_TIMEOUT };
         loop {
             let send = |e: TransportError| format!("cannot send the sensors: {e}");
             self.clock.put(&wanted).map_err(send)?;
@@ -150,10 +150,9 @@ impl RemoteFollower {
                 let now = Instant::now();
                 if now >= give_up {
                     return Err(format!(
-                        "no joint command answered the sensors of t = {:.3} s within {:.1} s \
+                        "no joint command answered the sensors of t = {:.3} s in time \
                          (is tandem-follower running and connected?)",
-                        sensors.time_s,
-                        self.timeout.as_secs_f64()
+                        sensors.time_s
                     ));
                 }
                 match self.commands.recv_timeout(resend_at.min(give_up) - now) {
@@ -179,7 +178,7 @@ impl Controller for RemoteFollower {
 
     /// Sends the sensors and returns the follower's answer. The leader input is not used: the
     /// leader is its own process. After a failure every tick gives no torque, and the runner
-    /// reads the failure with [`RemoteFollower::failure`].
+    /// reads the failure with [`Controller::failure`].
     fn tick(&mut self, sensors: &Sensors, _leader: &LeaderInput, command: &mut JointCommand) {
         if self.failure.is_some() {
             *command = JointCommand::OFF;
@@ -200,5 +199,9 @@ impl Controller for RemoteFollower {
 
     fn telemetry(&self) -> Option<Telemetry> {
         self.latest.lock().ok().filter(|l| l.received).map(|l| l.telemetry)
+    }
+
+    fn failure(&self) -> Option<String> {
+        self.failure.clone()
     }
 }

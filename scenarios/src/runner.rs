@@ -4,12 +4,15 @@
 //! and plots (design.md interface 2).
 
 use crate::controller::{self, Controller, JointReadings, LeaderInput, Sensors};
+use crate::distributed::{FollowerProcess, Team};
 use crate::latency::LatencyLine;
 use crate::metrics::{Metrics, Stats};
 use crate::plots::{self, Series};
 use crate::random::Rng;
 use crate::rapier_backend::RapierSim;
-use crate::scenario::{Hand, JointsSpec, RodEnd as ScenarioRodEnd, Scenario, ScenarioError};
+use crate::scenario::{
+    ControllerSpec, Hand, JointsSpec, RodEnd as ScenarioRodEnd, Scenario, ScenarioError,
+};
 use crate::sensors::{Gate, ImuReading, ImuSensor, LidarSensor};
 use crate::sim::{
     BodyRef, PayloadSpec, RobotSpec, RodEnd, RodSpec, SimError, Simulator, WorldSpec, yaw_rotation,
@@ -53,6 +56,9 @@ pub struct RunOptions {
     pub out_dir: PathBuf,
     /// Print a progress line to stderr for long runs.
     pub progress: bool,
+    /// Run the followers and their leaders as processes over Zenoh (`--distributed`) instead
+    /// of in this process.
+    pub distributed: Option<crate::distributed::DistributedOptions>,
 }
 
 /// Why a run could not complete.
@@ -350,13 +356,48 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
     let mut log = McapRecorder::create(&partial)?;
     let dt = world.dt;
     let multi = world.robots.len() > 1;
+    let team = match &options.distributed {
+        None => None,
+        Some(distributed) => {
+            let scripts: Vec<Option<CommandScript>> = scenario
+                .robots
+                .iter()
+                .map(|r| r.command_script().map(|s| s.expect("validated")))
+                .collect();
+            let followers: Vec<FollowerProcess<'_>> = scenario
+                .robots
+                .iter()
+                .zip(&scripts)
+                .filter_map(|(r, script)| match &r.controller {
+                    ControllerSpec::Follower { config } => Some(FollowerProcess {
+                        name: &r.name,
+                        config,
+                        script: script.as_ref(),
+                        duration_s: scenario.duration_s,
+                    }),
+                    _ => None,
+                })
+                .collect();
+            let team = Team::start(distributed, &followers, &options.out_dir)
+                .map_err(|e| RunError::Output(e.to_string()))?;
+            Some(team)
+        }
+    };
     let mut robots = Vec::with_capacity(world.robots.len());
     for (i, spec) in world.robots.iter().enumerate() {
         let scenario_robot = &scenario.robots[i];
         let topic = |t: &str| format!("/{}/{t}", spec.name);
         let truth = |t: &str| format!("/sim/{}/{t}", spec.name);
         let built = controller::build(&scenario_robot.controller, &spec.model).expect("validated");
-        let controller = built.controller;
+        let controller = match (&team, &scenario_robot.controller) {
+            (Some(team), ControllerSpec::Follower { .. }) => {
+                let remote = team
+                    .remote(&spec.name, built.controller.rate_hz())
+                    .map_err(|e| RunError::Output(e.to_string()))?;
+                Box::new(remote) as Box<dyn Controller>
+            }
+            _ => built.controller,
+        };
         let mut imu = ImuSensor::new(site(&spec.model, "imu"), world.gravity);
         imu.update(&sim.robot_state(i), dt);
         let lidar =
@@ -474,6 +515,13 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                     .as_ref()
                     .map_or(LeaderInput::NONE, |s| LeaderInput::fresh(s.command_at(t)));
                 robot.controller.tick(&sensors, &leader, &mut robot.command);
+                if let Some(problem) = robot.controller.failure() {
+                    return Err(RunError::Controller {
+                        robot: robot.name.clone(),
+                        time: t,
+                        problem,
+                    });
+                }
                 if !robot.command.is_finite() {
                     return Err(RunError::Controller {
                         robot: robot.name.clone(),
@@ -784,6 +832,11 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
         .collect();
     let passed = criteria.iter().all(|c| c.ok) && (!fell || scenario.expect_fall);
 
+    if let Some(team) = team {
+        for outcome in team.stop() {
+            eprintln!("process {outcome}");
+        }
+    }
     write_plots(&options.out_dir, &robots, &plot_gap, &plot_hand)?;
     let digest = fnv1a(
         &std::fs::read(&mcap_path)

@@ -42,6 +42,7 @@ fn the_follower_scenarios_pass_on_rapier() {
             seed: None,
             out_dir: out.clone(),
             progress: false,
+            distributed: None,
         };
         let summary = runner::run(&scenario, &options).unwrap();
         if !summary.passed {

@@ -304,7 +304,13 @@ fn out_dir(name: &str) -> PathBuf {
 fn run_case(case: &str, backend: Backend) -> runner::Summary {
     let scenario = Scenario::from_file(&catalog::cases_dir().join(format!("{case}.toml"))).unwrap();
     let name = format!("{case}-{backend:?}");
-    let options = RunOptions { backend, seed: None, out_dir: out_dir(&name), progress: false };
+    let options = RunOptions {
+        backend,
+        seed: None,
+        out_dir: out_dir(&name),
+        progress: false,
+        distributed: None,
+    };
     runner::run(&scenario, &options).unwrap()
 }
 

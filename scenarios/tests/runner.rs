@@ -71,6 +71,7 @@ fn the_same_seed_gives_the_same_run() {
             seed: Some(seed),
             out_dir: out_dir(name),
             progress: false,
+            distributed: None,
         };
         runner::run(&scenario, &options).unwrap()
     };
@@ -87,7 +88,13 @@ fn rod_joint_stays_closed_while_the_hand_moves() {
     let dir = out_dir("rod");
     let summary = runner::run(
         &scenario,
-        &RunOptions { backend: Backend::Rapier, seed: None, out_dir: dir.clone(), progress: false },
+        &RunOptions {
+            backend: Backend::Rapier,
+            seed: None,
+            out_dir: dir.clone(),
+            progress: false,
+            distributed: None,
+        },
     )
     .unwrap();
     let gap = summary.metrics["rod_joint_gap_max_m"].unwrap();

@@ -1,0 +1,230 @@
+//! The leader's side of the link to a follower (design.md, "Messages and transport"): a
+//! heartbeat with a sequence number and the send time, velocity commands stamped on the same
+//! clock, the round trip measured from the follower's echoes, and the follower's status and
+//! telemetry for the live status line.
+//!
+//! The clock is the leader's own ([`Clock::Wall`]), or a simulation's (`tandem/<team>/clock`,
+//! [`Clock::Sim`]) when the follower's robot is simulated: the follower judges heartbeats and
+//! commands on its robot's clock, so in a simulation both must run on simulated time.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+use tandem_shared::command::VelocityCommand;
+use tandem_shared::keys::Topic;
+use tandem_shared::msg::builtin_interfaces::Time;
+use tandem_shared::msg::geometry_msgs::{Twist, TwistStamped, Vector3, WrenchStamped};
+use tandem_shared::msg::std_msgs::Header;
+use tandem_shared::msg::tandem_msgs::{FollowerStatus, Heartbeat};
+use tandem_shared::transport::{Node, Publisher, Subscription, TransportError};
+
+/// Where the leader's time comes from.
+pub enum Clock {
+    /// Seconds since the leader started.
+    Wall(Instant),
+    /// The latest simulation time published on the team's clock key (NaN before the first).
+    Sim {
+        /// f64 bits of the simulated time [s].
+        time: Arc<AtomicU64>,
+        /// The clock subscription.
+        _subscription: Subscription,
+    },
+}
+
+impl Clock {
+    /// The simulation clock of `node`'s team.
+    pub fn sim(node: &Node) -> Result<Self, TransportError> {
+        let time = Arc::new(AtomicU64::new(f64::NAN.to_bits()));
+        let t = Arc::clone(&time);
+        let subscription = node.subscribe_clock::<Time, _>(move |stamp| {
+            t.store((stamp.to_nanos() as f64 * 1e-9).to_bits(), Ordering::Relaxed);
+        })?;
+        Ok(Clock::Sim { time, _subscription: subscription })
+    }
+
+    /// Now [s]; NaN while a simulation clock has not ticked yet.
+    pub fn now(&self) -> f64 {
+        match self {
+            Clock::Wall(start) => start.elapsed().as_secs_f64(),
+            Clock::Sim { time, .. } => f64::from_bits(time.load(Ordering::Relaxed)),
+        }
+    }
+}
+
+fn stamp(time_s: f64) -> Time {
+    Time::from_nanos((time_s * 1e9).round() as i64)
+}
+
+/// What the leader knows of its follower.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FollowerView {
+    /// The follower's last status.
+    pub status: Option<FollowerStatus>,
+    /// Its last estimated external force (G) [N].
+    pub force: Option<Vector3>,
+    /// Its last estimated base velocity (G) [m/s].
+    pub velocity: Option<Vector3>,
+    /// The last round trip of a heartbeat [s].
+    pub round_trip_s: Option<f64>,
+    /// Echoes received.
+    pub echoes: u64,
+}
+
+/// Largest status or telemetry payload taken.
+const MAX_BYTES: usize = 1024;
+
+/// The link to one follower.
+pub struct LeaderLink {
+    heartbeats: Publisher<Heartbeat>,
+    commands: Publisher<TwistStamped>,
+    sequence: u64,
+    view: Arc<Mutex<FollowerView>>,
+    _subscriptions: Vec<Subscription>,
+}
+
+impl LeaderLink {
+    /// The link to `follower` on `node`; `clock` times the echoes' round trips.
+    pub fn new(node: &Node, follower: &str, clock: Arc<Clock>) -> Result<Self, TransportError> {
+        let view = Arc::new(Mutex::new(FollowerView::default()));
+        let v = Arc::clone(&view);
+        let echoes = node.subscribe::<Heartbeat, _>(
+            follower,
+            Topic::HeartbeatEcho,
+            MAX_BYTES,
+            move |echo| {
+                let sent = echo.header.stamp.to_nanos() as f64 * 1e-9;
+                let round_trip = clock.now() - sent;
+                if let Ok(mut view) = v.lock() {
+                    view.echoes += 1;
+                    if round_trip.is_finite() && round_trip >= 0.0 {
+                        view.round_trip_s = Some(round_trip);
+                    }
+                }
+            },
+        )?;
+        let v = Arc::clone(&view);
+        let status =
+            node.subscribe::<FollowerStatus, _>(follower, Topic::Status, MAX_BYTES, move |s| {
+                if let Ok(mut view) = v.lock() {
+                    view.status = Some(s);
+                }
+            })?;
+        let v = Arc::clone(&view);
+        let wrench = node.subscribe::<WrenchStamped, _>(
+            follower,
+            Topic::EstimatedWrench,
+            MAX_BYTES,
+            move |w| {
+                if let Ok(mut view) = v.lock() {
+                    view.force = Some(w.wrench.force);
+                }
+            },
+        )?;
+        let v = Arc::clone(&view);
+        let twist =
+            node.subscribe::<TwistStamped, _>(follower, Topic::BaseTwist, MAX_BYTES, move |t| {
+                if let Ok(mut view) = v.lock() {
+                    view.velocity = Some(t.twist.linear);
+                }
+            })?;
+        Ok(Self {
+            heartbeats: node.publisher(follower, Topic::Heartbeat)?,
+            commands: node.publisher(follower, Topic::CmdVel)?,
+            sequence: 0,
+            view,
+            _subscriptions: vec![echoes, status, wrench, twist],
+        })
+    }
+
+    /// Sends the next heartbeat, stamped `time_s`.
+    pub fn heartbeat(&mut self, time_s: f64) -> Result<(), TransportError> {
+        let round_trip_s = self.view.lock().ok().and_then(|v| v.round_trip_s).unwrap_or(-1.0);
+        let beat = Heartbeat {
+            header: Header::new(stamp(time_s), "leader"),
+            sequence: self.sequence,
+            round_trip_s,
+        };
+        self.sequence += 1;
+        self.heartbeats.put(&beat)
+    }
+
+    /// Sends `command` (the follower's base frame), stamped `time_s`.
+    pub fn command(&mut self, time_s: f64, command: VelocityCommand) -> Result<(), TransportError> {
+        let message = TwistStamped {
+            header: Header::new(stamp(time_s), "base"),
+            twist: Twist {
+                linear: Vector3 { x: command.vx, y: command.vy, z: 0.0 },
+                angular: Vector3 { x: 0.0, y: 0.0, z: command.yaw_rate },
+            },
+        };
+        self.commands.put(&message)
+    }
+
+    /// What the leader knows of the follower.
+    pub fn view(&self) -> FollowerView {
+        self.view.lock().map(|v| v.clone()).unwrap_or_default()
+    }
+}
+
+/// The one-line live status: the follower's force estimate, velocity, link latency and loss.
+pub fn status_line(time_s: f64, command: VelocityCommand, view: &FollowerView) -> String {
+    let force =
+        view.force.map_or("F̂ –".to_string(), |f| format!("F̂ ({:+5.1}, {:+5.1}) N", f.x, f.y));
+    let velocity =
+        view.velocity.map_or("v –".to_string(), |v| format!("v ({:+.2}, {:+.2}) m/s", v.x, v.y));
+    let latency = view
+        .round_trip_s
+        .map_or("latency –".to_string(), |r| format!("latency {:.2} ms", r * 500.0));
+    let (mode, loss) = view.status.as_ref().map_or(("no status", 0.0), |s| {
+        let mode = match s.mode {
+            FollowerStatus::MODE_FOLLOWING => "following",
+            FollowerStatus::MODE_LEADER_LOST => "leader lost",
+            FollowerStatus::MODE_STOPPING => "stopping",
+            _ => "damping",
+        };
+        (mode, s.link_loss)
+    });
+    format!(
+        "t {time_s:7.2} s | cmd ({:+.2}, {:+.2}, {:+.2}) | {force} | {velocity} | {latency} | loss {:.1} % | {mode}",
+        command.vx,
+        command.vy,
+        command.yaw_rate,
+        loss * 100.0
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_status_line_shows_what_is_known() {
+        let line = status_line(
+            1.5,
+            VelocityCommand { vx: 0.5, vy: 0.0, yaw_rate: 0.0 },
+            &FollowerView::default(),
+        );
+        assert!(line.contains("F̂ –") && line.contains("no status"), "{line}");
+        let view = FollowerView {
+            status: Some(FollowerStatus {
+                mode: FollowerStatus::MODE_LEADER_LOST,
+                link_loss: 0.25,
+                ..Default::default()
+            }),
+            force: Some(Vector3 { x: 12.0, y: -3.0, z: 0.0 }),
+            velocity: Some(Vector3 { x: 0.4, y: 0.0, z: 0.0 }),
+            round_trip_s: Some(0.0004),
+            echoes: 3,
+        };
+        let line = status_line(1.5, VelocityCommand::STOP, &view);
+        for part in [
+            "(+12.0,  -3.0) N",
+            "(+0.40, +0.00) m/s",
+            "latency 0.20 ms",
+            "loss 25.0 %",
+            "leader lost",
+        ] {
+            assert!(line.contains(part), "{part} in {line}");
+        }
+    }
+}

@@ -1,0 +1,307 @@
+//! `tandem-scenarios run FILE --distributed`: the scenario's followers run as real
+//! `tandem-follower run` processes and their scripted leaders as `tandem-leader run`, talking
+//! over Zenoh on loopback, while the simulator serves each robot ([`crate::remote`]); the code
+//! that runs on a robot is then the code under test.
+//!
+//! The simulator listens on `tcp/127.0.0.1:<base port>`; follower i listens on `base port + 1 +
+//! i` and dials the simulator (its robot); its leader dials the follower and the simulator (for
+//! the simulation clock, on which both judge time). Only one side dials each pair. Each
+//! process's configuration, script and log are written beside the run's outputs.
+//!
+//! The simulation holds at t = 0 until every leader's first heartbeat (and then until its
+//! follower's first answer). With `wait` the processes are not started: the commands are
+//! printed and the runner waits (up to [`crate::remote::STARTUP_TIMEOUT`]) for someone to start
+//! them.
+
+use crate::remote::{RemoteFollower, STARTUP_TIMEOUT};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+use tandem_leader::script::CommandScript;
+use tandem_shared::keys::Topic;
+use tandem_shared::msg::builtin_interfaces::Time;
+use tandem_shared::msg::tandem_msgs::Heartbeat;
+use tandem_shared::transport::{Node, TransportConfig, TransportError};
+
+/// How to run distributed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DistributedOptions {
+    /// The Zenoh team (the key namespace) of the run.
+    pub team: String,
+    /// The simulator's port; followers take the next ones.
+    pub base_port: u16,
+    /// Print the commands instead of starting the processes.
+    pub wait: bool,
+}
+
+impl Default for DistributedOptions {
+    fn default() -> Self {
+        Self { team: "sim".into(), base_port: 7450, wait: false }
+    }
+}
+
+/// Why a distributed run could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum DistributedError {
+    /// The network.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// A program that was not found or would not start.
+    #[error(
+        "cannot start {program}: {source} (build it: cargo build --release -p {package}; or set {variable})"
+    )]
+    Spawn {
+        /// The program.
+        program: PathBuf,
+        /// Its package.
+        package: &'static str,
+        /// The variable that names it.
+        variable: &'static str,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// A file beside the outputs.
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+}
+
+/// One follower to serve, with what its processes need.
+pub struct FollowerProcess<'a> {
+    /// The robot's name.
+    pub name: &'a str,
+    /// The scenario's configuration layer for it.
+    pub config: &'a toml::Table,
+    /// Its leader's script, if it has one.
+    pub script: Option<&'a CommandScript>,
+    /// How long the leader keeps the script's last command [s]: the scenario's duration.
+    pub duration_s: f64,
+}
+
+/// The simulator's node and the processes it started.
+pub struct Team {
+    node: Node,
+    options: DistributedOptions,
+    children: Vec<(String, Child)>,
+}
+
+/// The program `name`: `$variable` if set, else beside this executable (cargo puts a
+/// workspace's binaries in one folder), else one folder up (a test binary's `deps/`).
+fn program(name: &str, variable: &str) -> PathBuf {
+    if let Some(path) = std::env::var_os(variable) {
+        return path.into();
+    }
+    let exe = std::env::current_exe().unwrap_or_default();
+    let dir = exe.parent().unwrap_or(Path::new("."));
+    [dir.join(name), dir.join("..").join(name)]
+        .into_iter()
+        .find(|p| p.exists())
+        .unwrap_or_else(|| dir.join(name))
+}
+
+fn write(path: PathBuf, text: &str) -> Result<PathBuf, DistributedError> {
+    std::fs::write(&path, text)
+        .map_err(|source| DistributedError::Write { path: path.clone(), source })?;
+    Ok(path)
+}
+
+impl Team {
+    /// Opens the simulator's node and starts (or asks for) each follower and its leader.
+    pub fn start(
+        options: &DistributedOptions,
+        followers: &[FollowerProcess<'_>],
+        out_dir: &Path,
+    ) -> Result<Self, DistributedError> {
+        let sim_endpoint = format!("tcp/127.0.0.1:{}", options.base_port);
+        let node = Node::open(&TransportConfig {
+            team: options.team.clone(),
+            listen: vec![sim_endpoint.clone()],
+            connect: Vec::new(),
+            tls: None,
+            commander: None,
+        })?;
+        let mut team = Self { node, options: options.clone(), children: Vec::new() };
+        for (i, follower) in followers.iter().enumerate() {
+            let endpoint = format!("tcp/127.0.0.1:{}", options.base_port as usize + 1 + i);
+            let config = write(
+                out_dir.join(format!("{}.follower.toml", follower.name)),
+                &follower.config.to_string(),
+            )?;
+            let mut follower_args: Vec<String> = vec![
+                "run".into(),
+                "--name".into(),
+                follower.name.into(),
+                "--team".into(),
+                options.team.clone(),
+                "--listen".into(),
+                endpoint.clone(),
+                "--connect".into(),
+                sim_endpoint.clone(),
+                "--config".into(),
+                config.display().to_string(),
+                "--record".into(),
+                out_dir.join(format!("{}.follower.mcap", follower.name)).display().to_string(),
+            ];
+            team.launch(
+                follower.name,
+                "tandem-follower",
+                "TANDEM_FOLLOWER",
+                &mut follower_args,
+                out_dir,
+            )?;
+            if let Some(script) = follower.script {
+                let script = write(
+                    out_dir.join(format!("{}.leader.toml", follower.name)),
+                    &script.to_toml(),
+                )?;
+                let mut leader_args: Vec<String> = vec![
+                    "run".into(),
+                    "--script".into(),
+                    script.display().to_string(),
+                    "--follower".into(),
+                    follower.name.into(),
+                    "--team".into(),
+                    options.team.clone(),
+                    "--connect".into(),
+                    endpoint,
+                    "--connect".into(),
+                    sim_endpoint.clone(),
+                    "--sim-clock".into(),
+                    "--duration-s".into(),
+                    format!("{}", follower.duration_s + 1.0),
+                    "--quiet".into(),
+                ];
+                team.launch(
+                    follower.name,
+                    "tandem-leader",
+                    "TANDEM_LEADER",
+                    &mut leader_args,
+                    out_dir,
+                )?;
+            }
+        }
+        let leaders: Vec<&str> =
+            followers.iter().filter(|f| f.script.is_some()).map(|f| f.name).collect();
+        team.wait_for_leaders(&leaders)?;
+        Ok(team)
+    }
+
+    /// Holds the simulation at t = 0, its clock published, until every leader's first
+    /// heartbeat: a leader that starts late would otherwise miss the start of its script.
+    fn wait_for_leaders(&self, followers: &[&str]) -> Result<(), DistributedError> {
+        let heard = Arc::new(AtomicUsize::new(0));
+        let mut subscriptions = Vec::new();
+        for follower in followers {
+            let seen = Arc::new(AtomicBool::new(false));
+            let heard = Arc::clone(&heard);
+            subscriptions.push(self.node.subscribe::<Heartbeat, _>(
+                follower,
+                Topic::Heartbeat,
+                256,
+                move |_| {
+                    if !seen.swap(true, Ordering::Relaxed) {
+                        heard.fetch_add(1, Ordering::Relaxed);
+                    }
+                },
+            )?);
+        }
+        let mut clock = self.node.clock_publisher::<Time>()?;
+        let deadline = Instant::now() + STARTUP_TIMEOUT;
+        while heard.load(Ordering::Relaxed) < followers.len() {
+            if Instant::now() > deadline {
+                return Err(DistributedError::Transport(TransportError::Zenoh(format!(
+                    "no heartbeat from the leaders of {followers:?} within {} s",
+                    STARTUP_TIMEOUT.as_secs()
+                ))));
+            }
+            clock.put(&Time::default())?;
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        Ok(())
+    }
+
+    fn launch(
+        &mut self,
+        robot: &str,
+        program_name: &'static str,
+        variable: &'static str,
+        args: &mut [String],
+        out_dir: &Path,
+    ) -> Result<(), DistributedError> {
+        let path = program(program_name, variable);
+        if self.options.wait {
+            eprintln!("start: {} {}", path.display(), args.join(" "));
+            return Ok(());
+        }
+        let log_path = out_dir.join(format!("{robot}.{program_name}.log"));
+        let log = std::fs::File::create(&log_path)
+            .map_err(|source| DistributedError::Write { path: log_path.clone(), source })?;
+        let log_err =
+            log.try_clone().map_err(|source| DistributedError::Write { path: log_path, source })?;
+        let child = Command::new(&path)
+            .args(args.iter())
+            .stdin(Stdio::null())
+            .stdout(log)
+            .stderr(log_err)
+            .spawn()
+            .map_err(|source| DistributedError::Spawn {
+                program: path,
+                package: program_name,
+                variable,
+                source,
+            })?;
+        self.children.push((format!("{robot} {program_name}"), child));
+        Ok(())
+    }
+
+    /// The robot `name` served to its process.
+    pub fn remote(&self, name: &str, rate_hz: f64) -> Result<RemoteFollower, TransportError> {
+        RemoteFollower::new(&self.node, name, rate_hz, Duration::from_secs(5))
+    }
+
+    /// Stops the processes (SIGTERM, then SIGKILL after 5 s) and says how each ended.
+    pub fn stop(mut self) -> Vec<String> {
+        let mut outcomes = Vec::new();
+        for (name, child) in &mut self.children {
+            if matches!(child.try_wait(), Ok(None)) {
+                let _ = Command::new("kill").arg("-TERM").arg(child.id().to_string()).status();
+            }
+            let deadline = Instant::now() + Duration::from_secs(5);
+            let status = loop {
+                match child.try_wait() {
+                    Ok(Some(status)) => break Some(status),
+                    Ok(None) if Instant::now() < deadline => {
+                        std::thread::sleep(Duration::from_millis(20))
+                    }
+                    _ => {
+                        let _ = child.kill();
+                        break child.wait().ok();
+                    }
+                }
+            };
+            outcomes.push(format!(
+                "{name}: {}",
+                status.map_or("unknown".to_string(), |s| s.to_string())
+            ));
+        }
+        outcomes
+    }
+}
+
+impl Drop for Team {
+    fn drop(&mut self) {
+        // An early return of the runner must not leave processes behind.
+        for (_, child) in &mut self.children {
+            if matches!(child.try_wait(), Ok(None)) {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
+}
