@@ -18,7 +18,7 @@ use tandem_shared::command::JointCommand;
 use tandem_shared::keys::Topic;
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs;
-use tandem_shared::msg::sensor_msgs::{Imu, JointState};
+use tandem_shared::msg::sensor_msgs::{Imu, JointState, PointCloud2};
 use tandem_shared::msg::std_msgs::Header;
 use tandem_shared::msg::tandem_msgs;
 use tandem_shared::robot::{JOINT_COUNT, JOINT_NAMES};
@@ -139,6 +139,21 @@ const MAX_SENSOR_BYTES: usize = 4096;
 /// Sensor sets waiting for the control thread; the port drops and counts beyond it.
 const SENSOR_QUEUE: usize = 4;
 
+/// Largest LiDAR cloud taken: 100,000 points of 16 bytes, with room for the header.
+const MAX_CLOUD_BYTES: usize = 1_700_000;
+
+/// Clouds waiting for the control thread; a newer one is worth more than an old one, so the
+/// port drops beyond it.
+const CLOUD_QUEUE: usize = 2;
+
+/// A LiDAR cloud in the LiDAR's frame and its time on the robot's clock.
+pub struct Cloud {
+    /// When taken [s].
+    pub time_s: f64,
+    /// The points [m].
+    pub points: Vec<[f32; 3]>,
+}
+
 /// Pairs joint states with the IMU sample of the same stamp.
 #[derive(Default)]
 struct Pairing {
@@ -174,10 +189,11 @@ impl Pairing {
 /// The follower's side of the robot port over Zenoh.
 pub struct RobotClient {
     sensors: Receiver<Sensors>,
+    clouds: Receiver<Cloud>,
     pairing: Arc<Mutex<Pairing>>,
     commands: Publisher<tandem_msgs::JointCommand>,
     command_message: tandem_msgs::JointCommand,
-    _subscriptions: [Subscription; 2],
+    _subscriptions: [Subscription; 3],
 }
 
 impl RobotClient {
@@ -204,18 +220,33 @@ impl RobotClient {
                 pairing.offer(&sender);
             }
         })?;
+        let (cloud_sender, clouds) = std::sync::mpsc::sync_channel(CLOUD_QUEUE);
+        let lidar =
+            node.subscribe::<PointCloud2, _>(robot, Topic::Lidar, MAX_CLOUD_BYTES, move |m| {
+                // A cloud whose layout has no x, y, z in float32 is not one the CBF can use.
+                if let Ok(points) = m.xyz() {
+                    let cloud = Cloud { time_s: seconds(m.header.stamp), points: points.collect() };
+                    let _ = cloud_sender.try_send(cloud);
+                }
+            })?;
         Ok(Self {
             sensors,
+            clouds,
             pairing,
             commands: node.publisher(robot, Topic::JointCommand)?,
             command_message: tandem_msgs::JointCommand::default(),
-            _subscriptions: [joints, imu],
+            _subscriptions: [joints, imu, lidar],
         })
     }
 
     /// The next sensor set, waiting at most `timeout`; `None` when none came.
     pub fn next(&self, timeout: Duration) -> Option<Sensors> {
         self.sensors.recv_timeout(timeout).ok()
+    }
+
+    /// A LiDAR cloud that has arrived, if any (never waits).
+    pub fn cloud(&self) -> Option<Cloud> {
+        self.clouds.try_recv().ok()
     }
 
     /// Sends `command`, answering the sensors stamped `time_s`.

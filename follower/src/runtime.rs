@@ -78,6 +78,8 @@ pub struct RunReport {
     pub malformed: u64,
     /// Telemetry snapshots dropped because the telemetry thread was behind.
     pub telemetry_dropped: u64,
+    /// LiDAR clouds handed to the CBF.
+    pub clouds: u64,
     /// Robot time at the end [s].
     pub time_s: f64,
 }
@@ -346,6 +348,7 @@ pub fn run(
         link: LinkCounts::default(),
         malformed: 0,
         telemetry_dropped: 0,
+        clouds: 0,
         time_s: 0.0,
     };
     let (mut tick_sum_s, mut tick_max_s, mut ticks_in_window, mut over_budget) =
@@ -356,6 +359,11 @@ pub fn run(
         let now = sensors.time_s;
         let start = *start_s.get_or_insert(now);
         report.time_s = now;
+        // Clouds first: the CBF sees the newest obstacle in this tick.
+        while let Some(cloud) = robot.cloud() {
+            follower.lidar(cloud.time_s, &cloud.points);
+            report.clouds += 1;
+        }
         let (input, alive) = leader.input(now);
         let fallbacks_before = follower.status().fallbacks;
         let began = Instant::now();

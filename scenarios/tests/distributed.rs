@@ -1,6 +1,6 @@
 //! `--distributed`: the follower and its scripted leader as real processes (`tandem-follower
 //! run`, `tandem-leader run`) over Zenoh on loopback, the simulator serving the robot. The
-//! binaries must be built (`cargo test --workspace` builds them; otherwise `cargo build -p
+//! binaries must be built and current (`cargo test --workspace` builds them; otherwise `cargo build -p
 //! tandem-follower -p tandem-leader`).
 
 use std::path::Path;
@@ -66,5 +66,29 @@ fn walk_forward_passes_with_the_follower_and_leader_as_processes() {
         .map(|c| summary.stats.as_ref().unwrap().channel_message_counts[&c.id])
         .unwrap();
     assert!(statuses > 400, "50 Hz for 10 s: {statuses}");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn the_cbf_box_passes_with_the_lidar_crossing_the_robot_port() {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let scenario = Scenario::from_file(&cases.join("paper-cbf-box.toml")).unwrap();
+    let out = std::env::temp_dir().join(format!("tandem-distributed-cbf-{}", std::process::id()));
+    let options = RunOptions {
+        backend: Backend::Rapier,
+        seed: None,
+        out_dir: out.clone(),
+        progress: false,
+        distributed: Some(DistributedOptions {
+            team: "distributed-cbf".into(),
+            base_port: free_port_pair(),
+            wait: false,
+        }),
+    };
+    let summary = runner::run(&scenario, &options).unwrap();
+    let follower_log =
+        std::fs::read_to_string(out.join("go2.tandem-follower.log")).unwrap_or_default();
+    assert!(summary.passed, "{:?}\n{follower_log}", summary.criteria);
+    assert!(!follower_log.contains(" 0 LiDAR clouds"), "{follower_log}");
     let _ = std::fs::remove_dir_all(out);
 }
