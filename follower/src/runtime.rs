@@ -15,6 +15,9 @@
 //!   telemetry thread, which publishes it and records it, with every command taken, to MCAP.
 //! - On shutdown (the flag, e.g. from SIGINT) the robot is sent a damping command, the safe
 //!   state a Go2 keeps until it is commanded again.
+//! - The tick itself allocates nothing (`scenarios/tests/follower.rs` proves it); around it,
+//!   this loop copies the joint command into Zenoh's buffer when it sends it, and a LiDAR cloud
+//!   arrives as a decoded `Vec` from Zenoh's thread. Neither waits.
 
 use crate::config::FollowerConfig;
 use crate::controller::{Follower, FollowerError, FollowerStatus};

@@ -90,11 +90,19 @@ fn heartbeats_arrive_decoded_and_bad_payloads_are_counted() {
     for bytes in &bad {
         leader.put_raw("f", Topic::Heartbeat, bytes.clone()).unwrap();
     }
-    // A good one after them: when it has arrived, so have they (one publisher, in order).
+    // The raw puts travel at another priority than the heartbeat publisher's, so no order
+    // between the two holds: wait for the count.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while follower.malformed() < bad.len() as u64 {
+        assert!(Instant::now() < deadline, "counted {} of {}", follower.malformed(), bad.len());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!(follower.malformed(), bad.len() as u64);
+    assert!(rx.try_recv().is_err(), "no bad payload reached the callback");
+    // And the link still works.
     publisher.put(&heartbeat(8)).unwrap();
     let next = rx.recv_timeout(Duration::from_secs(10)).unwrap();
-    assert_eq!(next, heartbeat(8), "no bad payload reached the callback");
-    assert_eq!(follower.malformed(), bad.len() as u64);
+    assert_eq!(next, heartbeat(8));
     assert_eq!(leader.malformed(), 0);
 }
 
