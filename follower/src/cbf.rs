@@ -517,14 +517,8 @@ impl Cbf {
         let Some(obstacle) = &self.obstacle else {
             return CbfOutput {
                 acceleration: nominal_acceleration_world,
-                correction: 0.0,
-                h: f64::MAX,
-                gamma: f64::MAX,
-                distance_m: f64::MAX,
-                direction: Vector2::zeros(),
-                active: false,
                 stale,
-                obstacle: false,
+                ..CbfOutput::default()
             };
         };
         let offset = obstacle.position_world.xy() - base_position_xy_world;

@@ -119,15 +119,11 @@ impl RunArgs {
 
     /// The network and recording options.
     pub fn runtime_options(&self) -> anyhow::Result<crate::runtime::RuntimeOptions> {
-        use tandem_shared::transport::{TlsFiles, TransportConfig};
+        use tandem_shared::transport::TransportConfig;
         if self.duration_s.is_some_and(|d| !(d.is_finite() && d > 0.0)) {
             anyhow::bail!("--duration-s: expected a positive number of seconds");
         }
-        let tls = self.tls_dir.as_ref().map(|dir| TlsFiles {
-            ca: dir.join("ca.pem"),
-            certificate: dir.join(format!("{}.pem", self.name)),
-            private_key: dir.join(format!("{}.key", self.name)),
-        });
+        let tls = self.tls_dir.as_ref().map(|dir| tandem_shared::pki::node_files(dir, &self.name));
         let transport = TransportConfig {
             team: self.team.clone(),
             listen: self.listen.clone(),

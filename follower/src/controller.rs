@@ -24,7 +24,7 @@
 
 use crate::admittance::{AdmittanceLaw, AdmittanceParams};
 use crate::base_planner::{BasePlanner, BasePlannerParams, PlannerInput};
-use crate::cbf::{Cbf, CbfOutput, Segment};
+use crate::cbf::{Cbf, CbfOutput, CloudStats, Segment};
 use crate::config::FollowerConfig;
 use crate::contact::{ContactDetector, ContactParams, LegContactInput};
 use crate::estimator::{EstimatorInput, EstimatorParams, LegMeasurement, StateEstimator};
@@ -97,6 +97,8 @@ pub struct FollowerStatus {
     pub obstacle_distance_m: f64,
     /// The CBF's last evaluation.
     pub cbf: CbfOutput,
+    /// What the CBF made of the last cloud it took.
+    pub cloud: CloudStats,
     /// The estimated trunk pose in G.
     pub pose: Isometry3<f64>,
 }
@@ -331,6 +333,7 @@ impl Follower {
                 compliance_acceleration: Vector2::zeros(),
                 obstacle_distance_m: f64::INFINITY,
                 cbf: CbfOutput::default(),
+                cloud: CloudStats::default(),
                 pose: Isometry3::identity(),
             },
             model: quadruped,
@@ -341,6 +344,19 @@ impl Follower {
     /// The configuration in force.
     pub fn config(&self) -> &FollowerConfig {
         &self.config
+    }
+
+    /// What [`Controller::telemetry`] reports, which a follower always has.
+    pub fn telemetry_now(&self) -> Telemetry {
+        let s = &self.status;
+        Telemetry {
+            base_force: s.base_force,
+            target_height_m: s.taps.height_m,
+            gait_period_s: self.gait.period_s(),
+            stability_margin_m: s.taps.margin_m,
+            obstacle_distance_m: s.obstacle_distance_m,
+            velocity: s.velocity,
+        }
     }
 
     /// Counters and the latest estimates.
@@ -821,20 +837,17 @@ impl Controller for Follower {
 
     fn lidar(&mut self, time_s: f64, points: &[[f32; 3]]) {
         if self.config.cbf.enabled && self.status.ticks > 0 {
-            self.cbf.observe(time_s, points, &self.lidar_in_base, &self.status.pose, self.rod);
+            let pose = self.status.pose;
+            if let Some(stats) =
+                self.cbf.observe(time_s, points, &self.lidar_in_base, &pose, self.rod)
+            {
+                self.status.cloud = stats;
+            }
         }
     }
 
     fn telemetry(&self) -> Option<Telemetry> {
-        let s = &self.status;
-        Some(Telemetry {
-            base_force: s.base_force,
-            target_height_m: s.taps.height_m,
-            gait_period_s: self.gait.period_s(),
-            stability_margin_m: s.taps.margin_m,
-            obstacle_distance_m: s.obstacle_distance_m,
-            velocity: s.velocity,
-        })
+        Some(self.telemetry_now())
     }
 }
 

@@ -32,17 +32,8 @@ pub enum PortError {
     Joints(String),
 }
 
-/// Time in seconds as a ROS stamp (nanoseconds, rounded).
-pub fn stamp(time_s: f64) -> Time {
-    Time::from_nanos((time_s * 1e9).round() as i64)
-}
-
-/// A ROS stamp in seconds.
-pub fn seconds(time: Time) -> f64 {
-    time.to_nanos() as f64 * 1e-9
-}
-
-fn vector3(v: &Vector3<f64>) -> geometry_msgs::Vector3 {
+/// A vector as a message.
+pub fn vector3(v: &Vector3<f64>) -> geometry_msgs::Vector3 {
     geometry_msgs::Vector3 { x: v.x, y: v.y, z: v.z }
 }
 
@@ -53,7 +44,7 @@ fn from_vector3(v: &geometry_msgs::Vector3) -> Vector3<f64> {
 /// The joint readings as a `JointState` stamped `time_s`.
 pub fn joint_state(time_s: f64, joints: &JointReadings) -> JointState {
     JointState {
-        header: Header::new(stamp(time_s), ""),
+        header: Header::new(Time::from_seconds(time_s), ""),
         name: JOINT_NAMES.iter().map(|name| name.to_string()).collect(),
         position: joints.position.to_vec(),
         velocity: joints.velocity.to_vec(),
@@ -66,7 +57,7 @@ pub fn joint_state(time_s: f64, joints: &JointReadings) -> JointState {
 pub fn imu(time_s: f64, reading: &ImuReading) -> Imu {
     let q = reading.orientation.quaternion();
     Imu {
-        header: Header::new(stamp(time_s), "imu"),
+        header: Header::new(Time::from_seconds(time_s), "imu"),
         orientation: geometry_msgs::Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
         orientation_covariance: [0.0; 9],
         angular_velocity: vector3(&reading.angular_velocity),
@@ -92,7 +83,7 @@ pub fn sensors(joints: &JointState, imu: &Imu) -> Result<Sensors, PortError> {
     };
     let o = &imu.orientation;
     Ok(Sensors {
-        time_s: seconds(joints.header.stamp),
+        time_s: joints.header.stamp.to_seconds(),
         joints: JointReadings {
             position: array(&joints.position, "position")?,
             velocity: array(&joints.velocity, "velocity")?,
@@ -113,7 +104,7 @@ pub fn sensors(joints: &JointState, imu: &Imu) -> Result<Sensors, PortError> {
 /// The joint command as a message stamped `time_s`.
 pub fn joint_command_message(time_s: f64, command: &JointCommand) -> tandem_msgs::JointCommand {
     tandem_msgs::JointCommand {
-        header: Header::new(stamp(time_s), ""),
+        header: Header::new(Time::from_seconds(time_s), ""),
         position: command.position,
         velocity: command.velocity,
         effort: command.effort,
@@ -225,7 +216,8 @@ impl RobotClient {
             node.subscribe::<PointCloud2, _>(robot, Topic::Lidar, MAX_CLOUD_BYTES, move |m| {
                 // A cloud whose layout has no x, y, z in float32 is not one the CBF can use.
                 if let Ok(points) = m.xyz() {
-                    let cloud = Cloud { time_s: seconds(m.header.stamp), points: points.collect() };
+                    let cloud =
+                        Cloud { time_s: m.header.stamp.to_seconds(), points: points.collect() };
                     let _ = cloud_sender.try_send(cloud);
                 }
             })?;
@@ -251,7 +243,7 @@ impl RobotClient {
 
     /// Sends `command`, answering the sensors stamped `time_s`.
     pub fn send(&mut self, time_s: f64, command: &JointCommand) -> Result<(), TransportError> {
-        self.command_message.header.stamp = stamp(time_s);
+        self.command_message.header.stamp = Time::from_seconds(time_s);
         self.command_message.position = command.position;
         self.command_message.velocity = command.velocity;
         self.command_message.effort = command.effort;
@@ -323,6 +315,6 @@ mod tests {
         };
         let message = joint_command_message(3.0, &command);
         assert_eq!(joint_command(&message), command);
-        assert_eq!(message.header.stamp, stamp(3.0));
+        assert_eq!(message.header.stamp, Time::from_seconds(3.0));
     }
 }

@@ -23,7 +23,7 @@ use crate::config::FollowerConfig;
 use crate::controller::{Follower, FollowerError, FollowerStatus};
 use crate::model::RobotModel;
 use crate::port::{Controller, LeaderInput, Telemetry};
-use crate::robot_port::{RobotClient, stamp};
+use crate::robot_port::{RobotClient, vector3};
 use nalgebra::Vector3;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -33,7 +33,8 @@ use std::time::{Duration, Instant};
 use tandem_shared::command::{JointCommand, VelocityCommand};
 use tandem_shared::keys::Topic;
 use tandem_shared::link::{LinkCounts, LinkMonitor};
-use tandem_shared::msg::geometry_msgs::{self, Twist, TwistStamped, Wrench, WrenchStamped};
+use tandem_shared::msg::builtin_interfaces::Time;
+use tandem_shared::msg::geometry_msgs::{Twist, TwistStamped, Wrench, WrenchStamped};
 use tandem_shared::msg::std_msgs::Header;
 use tandem_shared::msg::tandem_msgs::{self, CbfState, GaitState, Heartbeat};
 use tandem_shared::recorder::{
@@ -53,6 +54,9 @@ pub enum RuntimeError {
     /// The recording.
     #[error(transparent)]
     Recorder(#[from] RecorderError),
+    /// The telemetry thread could not start, or panicked.
+    #[error("telemetry thread: {0}")]
+    Telemetry(String),
 }
 
 /// How the process runs.
@@ -114,7 +118,7 @@ impl LeaderLink {
                 let _ = echo.put(&beat);
                 let now = f64::from_bits(c.load(Ordering::Relaxed));
                 if let Ok(mut monitor) = m.lock() {
-                    let sent = crate::robot_port::seconds(beat.header.stamp);
+                    let sent = beat.header.stamp.to_seconds();
                     monitor.on_heartbeat(now, sent, beat.sequence, beat.round_trip_s);
                 }
             })?;
@@ -128,7 +132,7 @@ impl LeaderLink {
                     yaw_rate: cmd.twist.angular.z,
                 };
                 if let Ok(mut monitor) = m.lock() {
-                    monitor.on_command(now, crate::robot_port::seconds(cmd.header.stamp), command);
+                    monitor.on_command(now, cmd.header.stamp.to_seconds(), command);
                 }
             })?;
         Ok(Self { monitor, clock, _subscriptions: [heartbeats, commands] })
@@ -196,10 +200,6 @@ struct Recording {
     cbf: Channel<CbfState>,
 }
 
-fn vector3(v: &Vector3<f64>) -> geometry_msgs::Vector3 {
-    geometry_msgs::Vector3 { x: v.x, y: v.y, z: v.z }
-}
-
 impl TelemetrySink {
     fn new(node: &Node, robot: &str, record: Option<&PathBuf>) -> Result<Self, RuntimeError> {
         let recorder = match record {
@@ -232,7 +232,7 @@ impl TelemetrySink {
     /// Publishes and records one snapshot. Neither a network error (the link may come back)
     /// nor a full recorder queue (counted in the recording's summary) stops the run.
     fn publish(&mut self, s: &Snapshot) {
-        let header = |frame: &str| Header::new(stamp(s.time_s), frame);
+        let header = |frame: &str| Header::new(Time::from_seconds(s.time_s), frame);
         let status = tandem_msgs::FollowerStatus {
             header: header(""),
             mode: s.mode,
@@ -290,8 +290,8 @@ impl TelemetrySink {
             obstacle: vector3(&Vector3::new(obstacle.x, obstacle.y, position.z)),
             barrier: if barrier.obstacle { barrier.h } else { 0.0 },
             correction_mps2: barrier.correction,
-            points_in_crop: 0,
-            points_self_filtered: 0,
+            points_in_crop: u32::try_from(s.status.cloud.in_crop).unwrap_or(u32::MAX),
+            points_self_filtered: u32::try_from(s.status.cloud.self_filtered).unwrap_or(u32::MAX),
         };
         let _ = self.status.put(&status);
         let _ = self.wrench.put(&wrench);
@@ -336,9 +336,7 @@ pub fn run(
     let telemetry = std::thread::Builder::new()
         .name("telemetry".into())
         .spawn(move || sink.run(receiver))
-        .map_err(|e| {
-            RuntimeError::Transport(TransportError::Zenoh(format!("telemetry thread: {e}")))
-        })?;
+        .map_err(|e| RuntimeError::Telemetry(e.to_string()))?;
 
     let period_s = 1.0 / config.control.rate_hz;
     let telemetry_every =
@@ -392,14 +390,7 @@ pub fn run(
                 mode,
                 leader_alive: alive,
                 status,
-                telemetry: follower.telemetry().unwrap_or(Telemetry {
-                    base_force: Vector3::zeros(),
-                    target_height_m: 0.0,
-                    gait_period_s: 0.0,
-                    stability_margin_m: 0.0,
-                    obstacle_distance_m: f64::INFINITY,
-                    velocity: Vector3::zeros(),
-                }),
+                telemetry: follower.telemetry_now(),
                 stance_fraction: config.gait.stance_fraction,
                 link,
                 latency_s,
@@ -431,9 +422,7 @@ pub fn run(
     match recorded {
         Ok(result) => result?,
         Err(_) => {
-            return Err(RuntimeError::Transport(TransportError::Zenoh(
-                "the telemetry thread panicked".into(),
-            )));
+            return Err(RuntimeError::Telemetry("it panicked".into()));
         }
     }
     let _ = node.close();

@@ -12,6 +12,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 use tandem_shared::command::VelocityCommand;
 use tandem_shared::keys::Topic;
+use tandem_shared::msg::Message;
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{Twist, TwistStamped, Vector3, WrenchStamped};
 use tandem_shared::msg::std_msgs::Header;
@@ -37,7 +38,7 @@ impl Clock {
         let time = Arc::new(AtomicU64::new(f64::NAN.to_bits()));
         let t = Arc::clone(&time);
         let subscription = node.subscribe_clock::<Time, _>(move |stamp| {
-            t.store((stamp.to_nanos() as f64 * 1e-9).to_bits(), Ordering::Relaxed);
+            t.store(stamp.to_seconds().to_bits(), Ordering::Relaxed);
         })?;
         Ok(Clock::Sim { time, _subscription: subscription })
     }
@@ -49,10 +50,6 @@ impl Clock {
             Clock::Sim { time, .. } => f64::from_bits(time.load(Ordering::Relaxed)),
         }
     }
-}
-
-fn stamp(time_s: f64) -> Time {
-    Time::from_nanos((time_s * 1e9).round() as i64)
 }
 
 /// What the leader knows of its follower.
@@ -73,6 +70,22 @@ pub struct FollowerView {
 /// Largest status or telemetry payload taken.
 const MAX_BYTES: usize = 1024;
 
+/// Subscribes to `follower`'s `topic`, applying each message to `view`.
+fn watch<M: Message + Send + 'static>(
+    node: &Node,
+    follower: &str,
+    topic: Topic,
+    view: &Arc<Mutex<FollowerView>>,
+    apply: fn(&mut FollowerView, M),
+) -> Result<Subscription, TransportError> {
+    let view = Arc::clone(view);
+    node.subscribe::<M, _>(follower, topic, MAX_BYTES, move |message| {
+        if let Ok(mut view) = view.lock() {
+            apply(&mut view, message);
+        }
+    })
+}
+
 /// The link to one follower.
 pub struct LeaderLink {
     heartbeats: Publisher<Heartbeat>,
@@ -92,7 +105,7 @@ impl LeaderLink {
             Topic::HeartbeatEcho,
             MAX_BYTES,
             move |echo| {
-                let sent = echo.header.stamp.to_nanos() as f64 * 1e-9;
+                let sent = echo.header.stamp.to_seconds();
                 let round_trip = clock.now() - sent;
                 if let Ok(mut view) = v.lock() {
                     view.echoes += 1;
@@ -102,31 +115,15 @@ impl LeaderLink {
                 }
             },
         )?;
-        let v = Arc::clone(&view);
         let status =
-            node.subscribe::<FollowerStatus, _>(follower, Topic::Status, MAX_BYTES, move |s| {
-                if let Ok(mut view) = v.lock() {
-                    view.status = Some(s);
-                }
+            watch(node, follower, Topic::Status, &view, |v, s: FollowerStatus| v.status = Some(s))?;
+        let wrench =
+            watch(node, follower, Topic::EstimatedWrench, &view, |v, w: WrenchStamped| {
+                v.force = Some(w.wrench.force)
             })?;
-        let v = Arc::clone(&view);
-        let wrench = node.subscribe::<WrenchStamped, _>(
-            follower,
-            Topic::EstimatedWrench,
-            MAX_BYTES,
-            move |w| {
-                if let Ok(mut view) = v.lock() {
-                    view.force = Some(w.wrench.force);
-                }
-            },
-        )?;
-        let v = Arc::clone(&view);
-        let twist =
-            node.subscribe::<TwistStamped, _>(follower, Topic::BaseTwist, MAX_BYTES, move |t| {
-                if let Ok(mut view) = v.lock() {
-                    view.velocity = Some(t.twist.linear);
-                }
-            })?;
+        let twist = watch(node, follower, Topic::BaseTwist, &view, |v, t: TwistStamped| {
+            v.velocity = Some(t.twist.linear)
+        })?;
         Ok(Self {
             heartbeats: node.publisher(follower, Topic::Heartbeat)?,
             commands: node.publisher(follower, Topic::CmdVel)?,
@@ -140,7 +137,7 @@ impl LeaderLink {
     pub fn heartbeat(&mut self, time_s: f64) -> Result<(), TransportError> {
         let round_trip_s = self.view.lock().ok().and_then(|v| v.round_trip_s).unwrap_or(-1.0);
         let beat = Heartbeat {
-            header: Header::new(stamp(time_s), "leader"),
+            header: Header::new(Time::from_seconds(time_s), "leader"),
             sequence: self.sequence,
             round_trip_s,
         };
@@ -151,7 +148,7 @@ impl LeaderLink {
     /// Sends `command` (the follower's base frame), stamped `time_s`.
     pub fn command(&mut self, time_s: f64, command: VelocityCommand) -> Result<(), TransportError> {
         let message = TwistStamped {
-            header: Header::new(stamp(time_s), "base"),
+            header: Header::new(Time::from_seconds(time_s), "base"),
             twist: Twist {
                 linear: Vector3 { x: command.vx, y: command.vy, z: 0.0 },
                 angular: Vector3 { x: 0.0, y: 0.0, z: command.yaw_rate },

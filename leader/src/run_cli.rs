@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tandem_leader::run::{RunOptions, run};
 use tandem_leader::script::CommandScript;
-use tandem_shared::transport::{TlsFiles, TransportConfig};
+use tandem_shared::pki::node_files;
+use tandem_shared::transport::TransportConfig;
 
 #[derive(Debug, Args)]
 pub(crate) struct RunArgs {
@@ -57,11 +58,7 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
                 "{flag}: expected 0 < rate ≤ 1000"
             );
         }
-        let tls = args.tls_dir.as_ref().map(|dir| TlsFiles {
-            ca: dir.join("ca.pem"),
-            certificate: dir.join(format!("{}.pem", args.name)),
-            private_key: dir.join(format!("{}.key", args.name)),
-        });
+        let tls = args.tls_dir.as_ref().map(|dir| node_files(dir, &args.name));
         let transport = TransportConfig {
             team: args.team.clone(),
             listen: Vec::new(),

@@ -133,7 +133,7 @@ impl Team {
                 out_dir.join(format!("{}.follower.toml", follower.name)),
                 &follower.config.to_string(),
             )?;
-            let mut follower_args: Vec<String> = vec![
+            let follower_args: Vec<String> = vec![
                 "run".into(),
                 "--name".into(),
                 follower.name.into(),
@@ -152,7 +152,7 @@ impl Team {
                 follower.name,
                 "tandem-follower",
                 "TANDEM_FOLLOWER",
-                &mut follower_args,
+                &follower_args,
                 out_dir,
             )?;
             if let Some(script) = follower.script {
@@ -160,7 +160,7 @@ impl Team {
                     out_dir.join(format!("{}.leader.toml", follower.name)),
                     &script.to_toml(),
                 )?;
-                let mut leader_args: Vec<String> = vec![
+                let leader_args: Vec<String> = vec![
                     "run".into(),
                     "--script".into(),
                     script.display().to_string(),
@@ -181,7 +181,7 @@ impl Team {
                     follower.name,
                     "tandem-leader",
                     "TANDEM_LEADER",
-                    &mut leader_args,
+                    &leader_args,
                     out_dir,
                 )?;
             }
@@ -231,7 +231,7 @@ impl Team {
         robot: &str,
         program_name: &'static str,
         variable: &'static str,
-        args: &mut [String],
+        args: &[String],
         out_dir: &Path,
     ) -> Result<(), DistributedError> {
         let path = program(program_name, variable);

@@ -13,7 +13,7 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tandem_follower::port::Telemetry;
-use tandem_follower::robot_port::{self, joint_command, stamp};
+use tandem_follower::robot_port::{self, joint_command};
 use tandem_shared::command::JointCommand;
 use tandem_shared::keys::Topic;
 use tandem_shared::msg::Message;
@@ -138,7 +138,7 @@ impl RemoteFollower {
     fn exchange(&mut self, sensors: &Sensors) -> Result<JointCommand, String> {
         let joints = robot_port::joint_state(sensors.time_s, &sensors.joints);
         let imu = robot_port::imu(sensors.time_s, &sensors.imu);
-        let wanted = stamp(sensors.time_s);
+        let wanted = Time::from_seconds(sensors.time_s);
         let give_up = Instant::now() + if self.answered { self.timeout } else { STARTUP_TIMEOUT };
         loop {
             let send = |e: TransportError| format!("cannot send the sensors: {e}");
@@ -194,7 +194,9 @@ impl Controller for RemoteFollower {
     }
 
     fn lidar(&mut self, time_s: f64, points: &[[f32; 3]]) {
-        let _ = self.lidar.put(&PointCloud2::from_xyz(Header::new(stamp(time_s), "lidar"), points));
+        let _ = self
+            .lidar
+            .put(&PointCloud2::from_xyz(Header::new(Time::from_seconds(time_s), "lidar"), points));
     }
 
     fn telemetry(&self) -> Option<Telemetry> {

@@ -24,6 +24,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 use tandem_follower::model::RobotModel;
+use tandem_follower::robot_port::{self, vector3 as vec3};
 use tandem_follower::{Configuration, Vector12};
 use tandem_leader::script::CommandScript;
 use tandem_shared::command::{JointCommand, VelocityCommand};
@@ -34,7 +35,6 @@ use tandem_shared::msg::sensor_msgs::{Imu, JointState, PointCloud2};
 use tandem_shared::msg::std_msgs::Header;
 use tandem_shared::msg::tandem_msgs::{self, Scalars};
 use tandem_shared::recorder::{Channel, McapRecorder, RecorderError};
-use tandem_shared::robot::JOINT_NAMES;
 
 /// Which physics backend runs the scenario.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -221,15 +221,11 @@ struct RobotPlot {
 }
 
 fn stamp(t: f64) -> Header {
-    Header::new(Time::from_nanos((t * 1e9).round() as i64), "")
+    Header::new(Time::from_seconds(t), "")
 }
 
 fn frame(t: f64, id: &str) -> Header {
-    Header::new(Time::from_nanos((t * 1e9).round() as i64), id)
-}
-
-fn vec3(v: &Vector3<f64>) -> geo::Vector3 {
-    geo::Vector3 { x: v.x, y: v.y, z: v.z }
+    Header::new(Time::from_seconds(t), id)
 }
 
 fn quat(q: &nalgebra::UnitQuaternion<f64>) -> geo::Quaternion {
@@ -499,13 +495,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                 log.write(
                     &robot.channels.joints,
                     nanos(t),
-                    &JointState {
-                        header: stamp(t),
-                        name: JOINT_NAMES.iter().map(|s| s.to_string()).collect(),
-                        position: robot.readings.position.to_vec(),
-                        velocity: robot.readings.velocity.to_vec(),
-                        effort: robot.readings.torque.to_vec(),
-                    },
+                    &robot_port::joint_state(t, &robot.readings),
                 )?;
             }
             if robot.control_gate.fires(step) {
@@ -529,18 +519,10 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                         problem: "a non-finite joint command".into(),
                     });
                 }
-                let c = &robot.command;
                 log.write(
                     &robot.channels.command,
                     nanos(t),
-                    &tandem_msgs::JointCommand {
-                        header: stamp(t),
-                        position: c.position,
-                        velocity: c.velocity,
-                        effort: c.effort,
-                        kp: c.kp,
-                        kd: c.kd,
-                    },
+                    &robot_port::joint_command_message(t, &robot.command),
                 )?;
             }
             let applied = match &mut robot.latency {
@@ -595,19 +577,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                     angular_velocity: gyro,
                     specific_force: accel,
                 };
-                log.write(
-                    &robot.channels.imu,
-                    nanos(t),
-                    &Imu {
-                        header: frame(t, "imu"),
-                        orientation: quat(&r.orientation),
-                        orientation_covariance: [0.0; 9],
-                        angular_velocity: vec3(&gyro),
-                        angular_velocity_covariance: [0.0; 9],
-                        linear_acceleration: vec3(&accel),
-                        linear_acceleration_covariance: [0.0; 9],
-                    },
-                )?;
+                log.write(&robot.channels.imu, nanos(t), &robot_port::imu(t, &robot.imu_reading))?;
             }
             if let Some((lidar, gate)) = &mut robot.lidar
                 && gate.fires(step)

@@ -3,9 +3,9 @@
 //! binaries must be built and current (`cargo test --workspace` builds them; otherwise `cargo build -p
 //! tandem-follower -p tandem-leader`).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use tandem_scenarios::distributed::DistributedOptions;
-use tandem_scenarios::runner::{self, Backend, RunOptions};
+use tandem_scenarios::runner::{self, Backend, RunOptions, Summary};
 use tandem_scenarios::scenario::Scenario;
 
 /// A port whose successor is free too (the simulator's and the follower's).
@@ -19,23 +19,29 @@ fn free_port_pair() -> u16 {
     }
 }
 
-#[test]
-fn walk_forward_passes_with_the_follower_and_leader_as_processes() {
+/// Runs the shipped scenario `case` distributed, as team `team`; returns its summary and its
+/// output folder.
+fn run_distributed(case: &str, team: &str) -> (Summary, PathBuf) {
     let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
-    let scenario = Scenario::from_file(&cases.join("walk-forward.toml")).unwrap();
-    let out = std::env::temp_dir().join(format!("tandem-distributed-{}", std::process::id()));
+    let scenario = Scenario::from_file(&cases.join(format!("{case}.toml"))).unwrap();
+    let out = std::env::temp_dir().join(format!("tandem-{team}-{}", std::process::id()));
     let options = RunOptions {
         backend: Backend::Rapier,
         seed: None,
         out_dir: out.clone(),
         progress: false,
         distributed: Some(DistributedOptions {
-            team: "distributed-test".into(),
+            team: team.into(),
             base_port: free_port_pair(),
             wait: false,
         }),
     };
-    let summary = runner::run(&scenario, &options).unwrap();
+    (runner::run(&scenario, &options).unwrap(), out)
+}
+
+#[test]
+fn walk_forward_passes_with_the_follower_and_leader_as_processes() {
+    let (summary, out) = run_distributed("walk-forward", "distributed-test");
     let log = |name: &str| std::fs::read_to_string(out.join(name)).unwrap_or_default();
     let follower_log = log("go2.tandem-follower.log");
     let leader_log = log("go2.tandem-leader.log");
@@ -71,21 +77,7 @@ fn walk_forward_passes_with_the_follower_and_leader_as_processes() {
 
 #[test]
 fn the_cbf_box_passes_with_the_lidar_crossing_the_robot_port() {
-    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
-    let scenario = Scenario::from_file(&cases.join("paper-cbf-box.toml")).unwrap();
-    let out = std::env::temp_dir().join(format!("tandem-distributed-cbf-{}", std::process::id()));
-    let options = RunOptions {
-        backend: Backend::Rapier,
-        seed: None,
-        out_dir: out.clone(),
-        progress: false,
-        distributed: Some(DistributedOptions {
-            team: "distributed-cbf".into(),
-            base_port: free_port_pair(),
-            wait: false,
-        }),
-    };
-    let summary = runner::run(&scenario, &options).unwrap();
+    let (summary, out) = run_distributed("paper-cbf-box", "distributed-cbf");
     let follower_log =
         std::fs::read_to_string(out.join("go2.tandem-follower.log")).unwrap_or_default();
     assert!(summary.passed, "{:?}\n{follower_log}", summary.criteria);

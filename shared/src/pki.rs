@@ -220,6 +220,16 @@ fn write_files(files: &[(&Path, &str, u32)], no_clobber: bool) -> Result<(), Pki
     result
 }
 
+/// Where node `name`'s files are in the team folder `dir`, as [`issue`] writes them: what a
+/// node passes to the transport.
+pub fn node_files(dir: &Path, name: &str) -> TlsFiles {
+    TlsFiles {
+        ca: dir.join(CA_CERTIFICATE),
+        certificate: dir.join(format!("{name}.pem")),
+        private_key: dir.join(format!("{name}.key")),
+    }
+}
+
 /// Creates the team CA in `dir` (created if missing): `ca.pem` and `ca.key`. Refuses, naming
 /// the file, if either is already there.
 pub fn init(dir: &Path, team: &str) -> Result<CaFiles, PkiError> {
@@ -327,11 +337,7 @@ impl TeamCa {
         let key = KeyPair::generate_for(&PKCS_ECDSA_P256_SHA256)?;
         let certificate = params.signed_by(&key, &self.issuer)?;
         let dir = self.files.certificate.parent().unwrap_or(Path::new("."));
-        let files = TlsFiles {
-            ca: self.files.certificate.clone(),
-            certificate: dir.join(format!("{name}.pem")),
-            private_key: dir.join(format!("{name}.key")),
-        };
+        let files = TlsFiles { ca: self.files.certificate.clone(), ..node_files(dir, name) };
         write_files(
             &[
                 (&files.private_key, &key.serialize_pem(), PRIVATE_MODE),

@@ -5,6 +5,11 @@
 
 #![cfg(feature = "zenoh")]
 
+#[path = "common/loopback.rs"]
+mod loopback;
+
+use loopback::{free_port, until_received};
+
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -22,11 +27,6 @@ fn temp_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
-}
-
-/// A free loopback port (the OS picks it; it stays free long enough in practice).
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
 /// Follower "f" listening on `endpoint`, obeying only the certificate named "leader".
@@ -76,19 +76,6 @@ fn cmd_vel(vx: f64) -> TwistStamped {
             linear: Vector3 { x: vx, y: 0.0, z: 0.0 },
             angular: Vector3 { x: 0.0, y: 0.0, z: 0.0 },
         },
-    }
-}
-
-/// Publishes with `send` until `received` yields something (a subscription takes a moment to
-/// reach the other peer), and returns it.
-fn until_received<T>(received: &mpsc::Receiver<T>, mut send: impl FnMut()) -> T {
-    let deadline = Instant::now() + Duration::from_secs(10);
-    loop {
-        send();
-        if let Ok(value) = received.recv_timeout(Duration::from_millis(20)) {
-            return value;
-        }
-        assert!(Instant::now() < deadline, "nothing arrived");
     }
 }
 

@@ -3,6 +3,11 @@
 
 #![cfg(feature = "zenoh")]
 
+#[path = "common/loopback.rs"]
+mod loopback;
+
+use loopback::{free_port, until_received};
+
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tandem_shared::keys::Topic;
@@ -11,11 +16,6 @@ use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::std_msgs::Header;
 use tandem_shared::msg::tandem_msgs::Heartbeat;
 use tandem_shared::transport::{Node, TransportConfig};
-
-/// A free loopback port (the OS picks it; it stays free long enough in practice).
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
 
 fn pair() -> (Node, Node) {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
@@ -48,19 +48,6 @@ fn heartbeat(sequence: u64) -> Heartbeat {
         header: Header::new(Time { sec: 1, nanosec: 2 }, "leader"),
         sequence,
         round_trip_s: -1.0,
-    }
-}
-
-/// Publishes `send` until `received` yields something (a subscription takes a moment to reach
-/// the other peer), and returns it.
-fn until_received<T>(received: &mpsc::Receiver<T>, mut send: impl FnMut()) -> T {
-    let deadline = Instant::now() + Duration::from_secs(10);
-    loop {
-        send();
-        if let Ok(value) = received.recv_timeout(Duration::from_millis(20)) {
-            return value;
-        }
-        assert!(Instant::now() < deadline, "nothing arrived");
     }
 }
 

@@ -36,6 +36,17 @@ impl Time {
     pub fn to_nanos(self) -> i64 {
         i64::from(self.sec) * Self::NANOS_PER_SEC + i64::from(self.nanosec)
     }
+
+    /// The time `seconds` after the epoch, rounded to the nanosecond (saturating as
+    /// [`Time::from_nanos`]; NaN is the epoch).
+    pub fn from_seconds(seconds: f64) -> Self {
+        Self::from_nanos((seconds * 1e9).round() as i64)
+    }
+
+    /// Seconds since the epoch.
+    pub fn to_seconds(self) -> f64 {
+        self.to_nanos() as f64 * 1e-9
+    }
 }
 
 impl Message for Time {
@@ -55,6 +66,16 @@ impl Message for Time {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn seconds_round_to_the_nanosecond_and_back() {
+        let t = super::Time::from_seconds(12.345_678_901_4);
+        assert_eq!((t.sec, t.nanosec), (12, 345_678_901));
+        assert!((t.to_seconds() - 12.345_678_901).abs() < 1e-12);
+        let before = super::Time::from_seconds(-0.25);
+        assert_eq!((before.sec, before.nanosec), (-1, 750_000_000));
+        assert_eq!(before.to_seconds(), -0.25);
+    }
+
     use super::*;
 
     #[test]
