@@ -10,6 +10,8 @@
 //! robot from creeping on the estimator's noise.
 //!
 //! [`AdmittanceLaw::acceleration`] is the K_f term; the K_b term is the base planner's.
+//!
+//! [`OverloadGuard`] is the controlled stop for a force the feet cannot resist.
 
 use nalgebra::Vector2;
 
@@ -57,6 +59,64 @@ impl AdmittanceLaw {
     /// K_f F̂_b (the force in the heading frame), with the dead band.
     pub fn acceleration(&self, force: &Vector2<f64>, total_normal_force_n: f64) -> Vector2<f64> {
         self.k_f(total_normal_force_n).component_mul(&self.dead_banded(force))
+    }
+}
+
+/// When a force beyond |F|max becomes a controlled stop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OverloadParams {
+    /// |F̂_xy| > |F|max this long stops the robot [s].
+    pub after_s: f64,
+    /// |F̂_xy| ≤ |F|max this long releases the stop [s].
+    pub release_s: f64,
+}
+
+/// The controlled stop for an estimated force beyond what the feet can resist, |F̂_xy| > |F|max
+/// (say the leader fell onto the rod). Following such a force would saturate the admittance at
+/// v_max and run with it, so instead the robot drops the leader's command and the admittance
+/// term: the planner brings the velocity to zero within its acceleration limits and the robot
+/// resists, as hard as its feet allow, stepping in place.
+///
+/// The force must stay beyond |F|max for `after_s` (a push-recovery impulse passes through the
+/// estimator's low-pass in well under 0.3 s) and back within it for `release_s` before the
+/// robot follows again, so a leader leaning on the rod does not make it lurch on and off. A
+/// non-finite force counts as beyond |F|max.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OverloadGuard {
+    params: OverloadParams,
+    over_s: f64,
+    within_s: f64,
+    stopped: bool,
+}
+
+impl OverloadGuard {
+    /// A guard that has seen no overload.
+    pub fn new(params: OverloadParams) -> Self {
+        Self { params, over_s: 0.0, within_s: 0.0, stopped: false }
+    }
+
+    /// Takes one tick of `dt` [s] with the horizontal force magnitude `force_n` and the limit
+    /// `max_force_n` (|F|max); returns whether the robot is in the controlled stop.
+    pub fn update(&mut self, force_n: f64, max_force_n: f64, dt: f64) -> bool {
+        if force_n.is_finite() && force_n <= max_force_n {
+            self.over_s = 0.0;
+            self.within_s += dt;
+            if self.stopped && self.within_s >= self.params.release_s {
+                self.stopped = false;
+            }
+        } else {
+            self.within_s = 0.0;
+            self.over_s += dt;
+            if self.over_s >= self.params.after_s {
+                self.stopped = true;
+            }
+        }
+        self.stopped
+    }
+
+    /// Whether the robot is in the controlled stop.
+    pub fn stopped(&self) -> bool {
+        self.stopped
     }
 }
 
@@ -144,6 +204,50 @@ mod tests {
         // Continuity at the band's edge.
         let law = law();
         assert!(law.dead_banded(&Vector2::new(3.0 + 1e-9, 0.0)).norm() < 1e-8);
+    }
+
+    fn guard() -> OverloadGuard {
+        OverloadGuard::new(OverloadParams { after_s: 0.3, release_s: 2.0 })
+    }
+
+    /// Ticks until the guard's state flips, returning the time taken (None within 10 s).
+    fn time_to_flip(guard: &mut OverloadGuard, force: f64, dt: f64) -> Option<f64> {
+        let before = guard.stopped();
+        (1..=(10.0 / dt) as usize)
+            .find(|_| guard.update(force, 60.0, dt) != before)
+            .map(|k| k as f64 * dt)
+    }
+
+    #[test]
+    fn a_sustained_overload_stops_after_its_delay_and_releases_after_its_hold() {
+        let dt = 0.002;
+        let mut g = guard();
+        let stop = time_to_flip(&mut g, 61.0, dt).unwrap();
+        assert!((stop - 0.3).abs() <= dt + 1e-9, "{stop}");
+        assert!(g.stopped());
+        let release = time_to_flip(&mut g, 59.0, dt).unwrap();
+        assert!((release - 2.0).abs() <= dt + 1e-9, "{release}");
+    }
+
+    #[test]
+    fn a_short_overload_does_not_stop_and_a_short_lull_does_not_release() {
+        let dt = 0.002;
+        let mut g = guard();
+        // 0.25 s over, a tick within, 0.25 s over: the count restarts, no stop.
+        for _ in 0..125 {
+            assert!(!g.update(500.0, 60.0, dt));
+        }
+        assert!(!g.update(10.0, 60.0, dt));
+        for _ in 0..125 {
+            assert!(!g.update(500.0, 60.0, dt));
+        }
+        // Stopped; 1.9 s within then over again keeps it stopped.
+        time_to_flip(&mut g, 500.0, dt).unwrap();
+        for _ in 0..950 {
+            assert!(g.update(10.0, 60.0, dt));
+        }
+        assert!(g.update(500.0, 60.0, dt));
+        assert!(g.update(f64::NAN, 60.0, dt), "a non-finite force counts as over");
     }
 
     proptest! {

@@ -258,6 +258,10 @@ pub struct AdmittanceConfig {
     pub dead_band_n: f64,
     /// Floor of |F|max [N].
     pub min_max_force_n: f64,
+    /// |F̂_xy| > |F|max this long switches to the controlled stop [s].
+    pub overload_after_s: f64,
+    /// |F̂_xy| ≤ |F|max this long ends the controlled stop [s].
+    pub overload_release_s: f64,
 }
 
 /// TAPS and Algorithm 1 (paper Section IV); nominal period and height are the gait's and the
@@ -460,6 +464,8 @@ impl Default for FollowerConfig {
                 friction: 0.4,
                 dead_band_n: 3.0,
                 min_max_force_n: 10.0,
+                overload_after_s: 0.3,
+                overload_release_s: 2.0,
             },
             taps: TapsConfig {
                 enabled: true,
@@ -710,6 +716,8 @@ impl FollowerConfig {
         check(positive(a.friction), "admittance.friction", "expected > 0")?;
         check(non_negative(a.dead_band_n), "admittance.dead_band_n", "expected ≥ 0")?;
         check(positive(a.min_max_force_n), "admittance.min_max_force_n", "expected > 0")?;
+        check(positive(a.overload_after_s), "admittance.overload_after_s", "expected > 0")?;
+        check(non_negative(a.overload_release_s), "admittance.overload_release_s", "expected ≥ 0")?;
         let t = &self.taps;
         check(
             t.margin_min_m.is_finite() && t.margin_nominal_m >= t.margin_min_m,

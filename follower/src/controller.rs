@@ -22,7 +22,7 @@
 //! reference is the trunk origin's nominal height. After start-up a tick allocates nothing
 //! outside the MPC solve.
 
-use crate::admittance::{AdmittanceLaw, AdmittanceParams};
+use crate::admittance::{AdmittanceLaw, AdmittanceParams, OverloadGuard, OverloadParams};
 use crate::base_planner::{BasePlanner, BasePlannerParams, PlannerInput};
 use crate::cbf::{Cbf, CbfOutput, CloudStats, Segment};
 use crate::config::FollowerConfig;
@@ -93,6 +93,11 @@ pub struct FollowerStatus {
     pub taps: TapsState,
     /// The admittance acceleration K_f F̂_b (heading frame) [m/s²].
     pub compliance_acceleration: Vector2<f64>,
+    /// In the controlled stop: the estimated force has been beyond |F|max (see
+    /// [`OverloadGuard`]); the leader's command and the admittance are set aside.
+    pub overloaded: bool,
+    /// Controlled stops entered.
+    pub overloads: u64,
     /// Distance to the obstacle the CBF sees (infinite when none) [m].
     pub obstacle_distance_m: f64,
     /// The CBF's last evaluation.
@@ -122,6 +127,9 @@ const NOMINAL_LEG: [f64; 3] = [0.0, 0.9, -1.8];
 
 /// Seconds after start before the tare begins (the robot has landed and settled).
 const TARE_SETTLE_S: f64 = 0.2;
+/// Low-pass on the total normal force that sets |F|max for the controlled stop: the wrench's
+/// default cutoff, so both sides of |F̂| > |F|max are smoothed alike [Hz].
+const OVERLOAD_NORMAL_CUTOFF_HZ: f64 = 3.0;
 
 /// The follower's controller.
 pub struct Follower {
@@ -148,6 +156,8 @@ pub struct Follower {
     swings: [SwingState; LEG_COUNT],
     wrench: WrenchEstimator,
     admittance: AdmittanceLaw,
+    overload: OverloadGuard,
+    normal_filter: Butterworth2<1>,
     taps: Taps,
     reach_limited: bool,
     cbf: Cbf,
@@ -299,6 +309,11 @@ impl Follower {
                     min_max_force_n: config.admittance.min_max_force_n,
                 },
             },
+            overload: OverloadGuard::new(OverloadParams {
+                after_s: config.admittance.overload_after_s,
+                release_s: config.admittance.overload_release_s,
+            }),
+            normal_filter: Butterworth2::new(OVERLOAD_NORMAL_CUTOFF_HZ, rate)?,
             taps: Taps::new(taps_params),
             reach_limited: false,
             cbf: Cbf::new(config.cbf_params(config.planner.max_acceleration_mps2[0]))
@@ -331,6 +346,8 @@ impl Follower {
                 base_force: Vector3::zeros(),
                 taps: *Taps::new(taps_params).state(),
                 compliance_acceleration: Vector2::zeros(),
+                overloaded: false,
+                overloads: 0,
                 obstacle_distance_m: f64::INFINITY,
                 cbf: CbfOutput::default(),
                 cloud: CloudStats::default(),
@@ -356,6 +373,7 @@ impl Follower {
             stability_margin_m: s.taps.margin_m,
             obstacle_distance_m: s.obstacle_distance_m,
             velocity: s.velocity,
+            controlled_stop: s.overloaded,
         }
     }
 
@@ -484,9 +502,24 @@ impl Follower {
         };
         let wrench = *wrench;
         let foot_forces = wrench.feet;
+        // |F|max = μ N from the estimated normal forces; beyond it for long, a controlled stop
+        // (once the tare is taken: before it, the wrench still holds the robot's own bias). The
+        // guard compares F̂, which is low-passed, with an N low-passed alike: the raw sum jumps
+        // by half at every touchdown and would reset the guard's count.
+        let total_normal: f64 = foot_forces.iter().map(|f| f.z).sum();
+        let mut smooth_normal = [total_normal];
+        self.normal_filter.filter(&[total_normal], &mut smooth_normal);
+        let max_force = self.admittance.max_force(smooth_normal[0]);
+        let compliant = elapsed >= cfg.gait.start_after_s;
+        let was_overloaded = self.overload.stopped();
+        let overloaded =
+            compliant && self.overload.update(wrench.base_force.xy().norm(), max_force, dt);
+        self.status.overloads += u64::from(overloaded && !was_overloaded);
 
-        // 3. Gait, contact detection, then the estimator with feet trusted by contact.
-        if elapsed >= cfg.gait.start_after_s && cfg.gait.mode == "trot" {
+        // 3. Gait, contact detection, then the estimator with feet trusted by contact. (The
+        // controlled stop keeps stepping: a robot dragged by a force beyond its friction falls
+        // if it stops stepping, measured in overload-stop.)
+        if compliant && cfg.gait.mode == "trot" {
             self.gait.request(GaitMode::Trot);
         }
         self.gait.step(dt);
@@ -538,21 +571,22 @@ impl Follower {
         let com = estimate.position + rotation * com_b;
         let com_velocity = estimate.velocity + omega.cross(&(rotation * com_b));
 
-        // The leader's command, or a stop when it is stale.
-        let command_in =
-            if leader.age_s <= cfg.control.command_timeout_s && leader.command.is_finite() {
-                leader.command
-            } else {
-                VelocityCommand::STOP
-            };
+        // The leader's command, or a stop when it is stale or the robot is overloaded.
+        let command_in = if !overloaded
+            && leader.age_s <= cfg.control.command_timeout_s
+            && leader.command.is_finite()
+        {
+            leader.command
+        } else {
+            VelocityCommand::STOP
+        };
         if self.status.ticks == 1 {
             self.planner.reset(com.xy(), Vector2::zeros(), yaw_measured);
         }
         // The admittance term K_f F̂_b (paper Eq. acc_admittance) in the heading frame, once the
-        // tare is taken.
+        // tare is taken, and not in the controlled stop.
         let heading = Rotation2::new(self.planner.reference().yaw);
-        let total_normal: f64 = foot_forces.iter().map(|f| f.z).sum();
-        let compliance = if cfg.admittance.enabled && elapsed >= cfg.gait.start_after_s {
+        let compliance = if cfg.admittance.enabled && compliant && !overloaded {
             self.admittance
                 .acceleration(&(heading.inverse() * wrench.base_force.xy()), total_normal)
         } else {
@@ -818,6 +852,7 @@ impl Follower {
         self.status.base_force = wrench.base_force;
         self.status.taps = taps;
         self.status.compliance_acceleration = compliance;
+        self.status.overloaded = overloaded;
         self.status.obstacle_distance_m =
             if barrier.obstacle { barrier.distance_m } else { f64::INFINITY };
         self.status.cbf = barrier;

@@ -108,6 +108,8 @@ pub struct Telemetry {
     pub obstacle_distance_m: f64,
     /// The estimated trunk velocity (G) [m/s].
     pub velocity: Vector3<f64>,
+    /// In a controlled stop: a force beyond what the feet can resist has set the leader aside.
+    pub controlled_stop: bool,
 }
 
 /// A controller behind the robot port: reads sensors and the leader, writes joint commands.

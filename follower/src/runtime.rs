@@ -380,6 +380,8 @@ pub fn run(
             let (link, latency_s, loss) = leader.health();
             let mode = if status.fallbacks > fallbacks_before {
                 tandem_msgs::FollowerStatus::MODE_DAMPING
+            } else if status.overloaded {
+                tandem_msgs::FollowerStatus::MODE_STOPPING
             } else if alive {
                 tandem_msgs::FollowerStatus::MODE_FOLLOWING
             } else {

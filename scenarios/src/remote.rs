@@ -21,7 +21,7 @@ use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{TwistStamped, WrenchStamped};
 use tandem_shared::msg::sensor_msgs::{Imu, JointState, PointCloud2};
 use tandem_shared::msg::std_msgs::Header;
-use tandem_shared::msg::tandem_msgs::{self, CbfState, GaitState};
+use tandem_shared::msg::tandem_msgs::{self, CbfState, FollowerStatus, GaitState};
 use tandem_shared::transport::{Node, Publisher, Subscription, TransportError};
 
 /// How often unanswered sensors are sent again.
@@ -98,6 +98,7 @@ impl RemoteFollower {
                 stability_margin_m: f64::NAN,
                 obstacle_distance_m: f64::INFINITY,
                 velocity: Vector3::zeros(),
+                controlled_stop: false,
             },
             received: false,
         }));
@@ -115,6 +116,9 @@ impl RemoteFollower {
                 t.gait_period_s = m.period_s;
                 t.target_height_m = m.target_height_m;
                 t.stability_margin_m = m.stability_margin_m;
+            })?,
+            keep(node, name, Topic::Status, &latest, |t, m: &FollowerStatus| {
+                t.controlled_stop = m.mode == FollowerStatus::MODE_STOPPING;
             })?,
             keep(node, name, Topic::CbfState, &latest, |t, m: &CbfState| {
                 t.obstacle_distance_m = if m.has_obstacle { m.distance_m } else { f64::INFINITY };

@@ -18,7 +18,9 @@
 //! - `force_rmse_m_n`: the same along m̂ = (x̂ + ŷ)/√2 (the paper's push-pull direction);
 //! - `height_adaptation_outside_push_m`: the largest change of its target base height from the
 //!   first one, outside the windows from a push's start to two seconds after it;
-//! - `min_obstacle_distance_m`: the smallest distance to an obstacle its CBF saw.
+//! - `min_obstacle_distance_m`: the smallest distance to an obstacle its CBF saw;
+//! - `controlled_stops`: how many times it entered a controlled stop (a force beyond what its
+//!   feet can resist), counted over the whole run.
 
 use crate::metrics::{Metrics, Stats};
 use nalgebra::{Rotation2, Vector2, Vector3};
@@ -68,6 +70,8 @@ pub struct Tracking {
     nominal_height: Option<f64>,
     height_outside_push: Stats,
     obstacle: Stats,
+    stopped: bool,
+    controlled_stops: u32,
     telemetry: bool,
 }
 
@@ -94,6 +98,8 @@ impl Tracking {
             nominal_height: None,
             height_outside_push: Stats::default(),
             obstacle: Stats::default(),
+            stopped: false,
+            controlled_stops: 0,
             telemetry: false,
         }
     }
@@ -112,6 +118,8 @@ impl Tracking {
         self.telemetry = true;
         let nominal = *self.nominal_height.get_or_insert(telemetry.target_height_m);
         let pushed = self.last_push_s.is_some_and(|p| time_s - p <= PUSH_RECOVERY_S);
+        self.controlled_stops += u32::from(telemetry.controlled_stop && !self.stopped);
+        self.stopped = telemetry.controlled_stop;
         if time_s < self.after_s {
             return;
         }
@@ -180,6 +188,7 @@ impl Tracking {
                 format!("{prefix}height_adaptation_outside_push_m"),
                 self.height_outside_push.max().or(Some(0.0)),
             );
+            metrics.set(format!("{prefix}controlled_stops"), Some(self.controlled_stops.into()));
             if self.obstacle.min().is_some() {
                 metrics.set(format!("{prefix}min_obstacle_distance_m"), self.obstacle.min());
             }

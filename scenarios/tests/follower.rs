@@ -11,12 +11,12 @@ use tandem_follower::config::FollowerConfig;
 use tandem_follower::port::LeaderInput;
 use tandem_scenarios::closed_loop::ClosedLoop;
 use tandem_scenarios::runner::{self, Backend, RunOptions};
-use tandem_scenarios::scenario::Scenario;
+use tandem_scenarios::scenario::{ControllerSpec, Scenario};
 use tandem_shared::command::VelocityCommand;
 
 /// The follower's shipped scenarios (locomotion, then the paper's experiments); each must pass
 /// on rapier.
-const FOLLOWER_CASES: [&str; 10] = [
+const FOLLOWER_CASES: [&str; 11] = [
     "trot-in-place",
     "walk-forward",
     "walk-lateral",
@@ -27,7 +27,12 @@ const FOLLOWER_CASES: [&str; 10] = [
     "paper-push-pull",
     "paper-loaded-push",
     "paper-cbf-box",
+    "overload-stop",
 ];
+
+fn rapier(out_dir: std::path::PathBuf) -> RunOptions {
+    RunOptions { backend: Backend::Rapier, seed: None, out_dir, progress: false, distributed: None }
+}
 
 #[test]
 fn the_follower_scenarios_pass_on_rapier() {
@@ -37,14 +42,7 @@ fn the_follower_scenarios_pass_on_rapier() {
         let scenario = Scenario::from_file(&cases.join(format!("{name}.toml"))).unwrap();
         let out =
             std::env::temp_dir().join(format!("tandem-follower-{}-{name}", std::process::id()));
-        let options = RunOptions {
-            backend: Backend::Rapier,
-            seed: None,
-            out_dir: out.clone(),
-            progress: false,
-            distributed: None,
-        };
-        let summary = runner::run(&scenario, &options).unwrap();
+        let summary = runner::run(&scenario, &rapier(out.clone())).unwrap();
         if !summary.passed {
             failures.push(format!("{name}: fell {} criteria {:?}", summary.fell, summary.criteria));
         }
@@ -65,6 +63,24 @@ fn the_follower_scenarios_pass_on_rapier() {
 }
 
 /// The trot-in-place world with a follower of `config`.
+/// overload-stop with the stop's delay beyond the run: the follower walks off with the fallen
+/// leader's lean, which the stop prevents (the scenario's drift criterion can fail).
+#[test]
+fn without_the_controlled_stop_the_follower_walks_off_with_the_fallen_leader() {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let mut scenario = Scenario::from_file(&cases.join("overload-stop.toml")).unwrap();
+    let mut config = toml::Table::new();
+    config.insert("admittance".into(), toml::toml! { overload_after_s = 100.0 }.into());
+    scenario.robots[0].controller = ControllerSpec::Follower { config };
+    let out = std::env::temp_dir().join(format!("tandem-no-stop-{}", std::process::id()));
+    let summary = runner::run(&scenario, &rapier(out.clone())).unwrap();
+    let _ = std::fs::remove_dir_all(out);
+    let value = |name: &str| summary.metrics[name].unwrap();
+    assert_eq!(value("controlled_stops"), 0.0);
+    assert!(value("base_drift_m") >= 1.3, "{:?}", summary.criteria);
+    assert!(!summary.passed);
+}
+
 fn closed_loop(config: FollowerConfig) -> ClosedLoop {
     let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
     let scenario = Scenario::from_file(&cases.join("trot-in-place.toml")).unwrap();
