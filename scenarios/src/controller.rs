@@ -90,9 +90,23 @@ pub struct Built {
 
 /// Builds the controller a scenario names for a robot.
 pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Built, String> {
-    if let ControllerSpec::Follower { config } = spec {
-        let config = FollowerConfig::layered(&[("controller.config", config.clone())])
-            .map_err(|e| e.to_string())?;
+    let layers = match spec {
+        ControllerSpec::Follower { config } => Some(vec![("controller.config", config.clone())]),
+        ControllerSpec::Vendor { config } => Some(vec![
+            (
+                "vendor",
+                toml::toml! {
+                    admittance = { enabled = false }
+                    cbf = { enabled = false }
+                    taps = { enabled = false }
+                },
+            ),
+            ("controller.config", config.clone()),
+        ]),
+        _ => None,
+    };
+    if let Some(layers) = layers {
+        let config = FollowerConfig::layered(&layers).map_err(|e| e.to_string())?;
         let averaging_s = config.gait.period_s;
         let follower = Follower::new(config, model).map_err(|e| e.to_string())?;
         return Ok(Built { controller: Box::new(follower), averaging_s });
@@ -106,7 +120,9 @@ pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Built, String>
             Box::new(PdStand::new(target, *kp, *kd, *rate_hz, *ramp_s))
         }
         ControllerSpec::Passive => Box::new(Passive),
-        ControllerSpec::Follower { .. } => unreachable!("built above"),
+        ControllerSpec::Follower { .. } | ControllerSpec::Vendor { .. } => {
+            unreachable!("built above")
+        }
     };
     Ok(Built { controller, averaging_s: DEFAULT_AVERAGING_S })
 }

@@ -25,4 +25,5 @@ pub mod runner;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;
+pub mod team;
 pub mod tracking;

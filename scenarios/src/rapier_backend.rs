@@ -76,6 +76,8 @@ struct RodHandles {
     body: RigidBodyHandle,
     /// (body1, anchor in body1, body2, anchor in body2) per spherical joint.
     joints: Vec<(RigidBodyHandle, Vector3<f64>, RigidBodyHandle, Vector3<f64>)>,
+    /// The mount joint's handle (the first of `joints`).
+    mount_joint: ImpulseJointHandle,
     half_length: f64,
 }
 
@@ -364,12 +366,16 @@ impl RapierSim {
                 .trunk;
             joints.push((other, mount, body, Vector3::new(0.0, 0.0, half)));
         }
-        for (b1, a1, b2, a2) in &joints {
-            let joint =
-                SphericalJointBuilder::new().local_anchor1(to_glam(a1)).local_anchor2(to_glam(a2));
-            self.impulse_joints.insert(*b1, *b2, joint, true);
-        }
-        Ok(RodHandles { body, joints, half_length: half })
+        let handles: Vec<ImpulseJointHandle> = joints
+            .iter()
+            .map(|(b1, a1, b2, a2)| {
+                let joint = SphericalJointBuilder::new()
+                    .local_anchor1(to_glam(a1))
+                    .local_anchor2(to_glam(a2));
+                self.impulse_joints.insert(*b1, *b2, joint, true)
+            })
+            .collect();
+        Ok(RodHandles { body, joints, mount_joint: handles[0], half_length: half })
     }
 
     fn multibody_mut(&mut self, trunk: RigidBodyHandle) -> &mut Multibody {
@@ -621,6 +627,20 @@ impl Simulator for RapierSim {
             (pose * nalgebra::Point3::new(0.0, 0.0, -h)).coords,
             (pose * nalgebra::Point3::new(0.0, 0.0, h)).coords,
         ))
+    }
+
+    fn rod_mount_force(&self) -> Option<Vector3<f64>> {
+        // The solver's impulse of the last substep along the joint frame's axes, which for a
+        // spherical joint with anchors only are the first body's (the trunk's) axes, acting on
+        // that body with this sign; each of the `num_solver_iterations` substeps lasts
+        // dt / substeps (both checked on a rod hanging between two robots, each carrying half
+        // its weight: tests/rapier_backend.rs).
+        let rod = self.rod.as_ref()?;
+        let joint = self.impulse_joints.get(rod.mount_joint)?;
+        let impulse = Vector3::new(joint.impulses[0], joint.impulses[1], joint.impulses[2]);
+        let trunk = pose_from_glam(self.bodies[rod.joints[0].0].position());
+        let substep = self.params.dt / self.params.num_solver_iterations as f64;
+        Some(trunk.rotation * impulse / substep)
     }
 
     fn step(&mut self) -> Result<(), SimError> {

@@ -17,6 +17,7 @@ use crate::sensors::{Gate, ImuReading, ImuSensor, LidarSensor};
 use crate::sim::{
     BodyRef, PayloadSpec, RobotSpec, RodEnd, RodSpec, SimError, Simulator, WorldSpec, yaw_rotation,
 };
+use crate::team::TeamTracking;
 use crate::tracking::{Tracking, TruthSample};
 use nalgebra::{Isometry3, Point3, Rotation2, Translation3, Vector2, Vector3};
 use serde::Serialize;
@@ -470,6 +471,8 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
     let total_steps = (scenario.duration_s / dt).round() as u64;
     let settle = scenario.settle_s();
     let mut rod_gap = Stats::default();
+    let mut team_tracking =
+        world.rod.map(|_| TeamTracking::new(scenario.tracking_after_s(), scenario.settle_s()));
     let mut hand_force = Stats::default();
     let mut plot_gap: Vec<(f64, f64)> = Vec::new();
     let mut plot_hand: Vec<(f64, f64)> = Vec::new();
@@ -744,6 +747,20 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                 &Scalars { header: stamp(t), name: names, value: values },
             )?;
         }
+        if let (Some(team), Some(rod)) = (&mut team_tracking, &world.rod)
+            && truth_gate.fires(step)
+        {
+            let leader = match rod.end {
+                RodEnd::Robot { robot, .. } => Some(sim.robot_state(robot).config.position),
+                RodEnd::Hand => {
+                    hand.zip(hand_start).map(|(hand, start)| start + hand.path.offset_at(t).0)
+                }
+            };
+            if let Some(leader) = leader {
+                let follower = sim.robot_state(rod.robot).config.position;
+                team.sample(t, &follower, &leader, sim.rod_mount_force());
+            }
+        }
         if hand.is_some() && truth_gate.fires(step) {
             plot_hand.push((t, hand_force.max().unwrap_or(0.0)));
         }
@@ -781,11 +798,15 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
     if world.rod.is_some() {
         metrics.set("rod_joint_gap_max_m", rod_gap.max());
     }
+    if let Some(team) = &team_tracking {
+        team.write(&mut metrics);
+    }
     if hand.is_some() {
         metrics.set("hand_force_rms_n", hand_force.rms());
         metrics.set("hand_force_max_n", hand_force.max());
     }
     let fell = robots.iter().any(|r| r.fell_at.is_some());
+    metrics.set("fell", Some(f64::from(u8::from(fell))));
     let criteria: Vec<CriterionResult> = scenario
         .parsed_criteria
         .iter()

@@ -194,6 +194,14 @@ pub enum ControllerSpec {
         #[serde(default)]
         config: toml::Table,
     },
+    /// A leader robot under its vendor's controller, which walks where its velocity commands
+    /// say and nowhere else. The follower's locomotion stack stands in for it, with the
+    /// compliance off (no admittance, CBF or TAPS); `config` as for `follower`.
+    Vendor {
+        /// Keys of the follower's configuration to change.
+        #[serde(default)]
+        config: toml::Table,
+    },
 }
 
 fn default_kp() -> f64 {

@@ -220,6 +220,11 @@ pub trait Simulator {
     fn rod_joint_gaps(&self) -> Vec<f64>;
     /// World positions of the rod's two joint centres (mount end, far end).
     fn rod_ends(&self) -> Option<(Vector3<f64>, Vector3<f64>)>;
+    /// The force the rod's mount joint exerted on the mount robot's trunk in the last step
+    /// (world frame) [N]; `None` without a rod or where the backend cannot tell.
+    fn rod_mount_force(&self) -> Option<Vector3<f64>> {
+        None
+    }
     /// Advances one step.
     fn step(&mut self) -> Result<(), SimError>;
 }

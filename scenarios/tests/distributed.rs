@@ -84,3 +84,14 @@ fn the_cbf_box_passes_with_the_lidar_crossing_the_robot_port() {
     assert!(!follower_log.contains(" 0 LiDAR clouds"), "{follower_log}");
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// The rod-coupled robot team: the follower as a process, its leader robot under the
+/// simulated vendor controller, the rod between them.
+#[test]
+fn robot_robot_carrying_passes_with_the_follower_as_a_process() {
+    let (summary, out) = run_distributed("robot-robot-carry", "distributed-carry");
+    let follower_log =
+        std::fs::read_to_string(out.join("go2.tandem-follower.log")).unwrap_or_default();
+    assert!(summary.passed, "{:?}\n{follower_log}", summary.criteria);
+    let _ = std::fs::remove_dir_all(out);
+}

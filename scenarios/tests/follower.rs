@@ -16,7 +16,7 @@ use tandem_shared::command::VelocityCommand;
 
 /// The follower's shipped scenarios (locomotion, then the paper's experiments); each must pass
 /// on rapier.
-const FOLLOWER_CASES: [&str; 11] = [
+const FOLLOWER_CASES: [&str; 13] = [
     "trot-in-place",
     "walk-forward",
     "walk-lateral",
@@ -28,6 +28,8 @@ const FOLLOWER_CASES: [&str; 11] = [
     "paper-loaded-push",
     "paper-cbf-box",
     "overload-stop",
+    "human-robot-carry",
+    "robot-robot-carry",
 ];
 
 fn rapier(out_dir: std::path::PathBuf) -> RunOptions {
@@ -52,7 +54,7 @@ fn the_follower_scenarios_pass_on_rapier() {
         assert!(compliance.contains("gait period"), "{name}");
         assert_eq!(
             compliance.contains("distance to the nearest obstacle"),
-            name == "paper-cbf-box",
+            name == "paper-cbf-box" || name == "robot-robot-carry",
             "{name}: the obstacle panel"
         );
         let forces = std::fs::read_to_string(out.join("go2_forces.svg")).unwrap();

@@ -274,3 +274,61 @@ fn the_lidar_sees_the_rod_that_collides_with_nothing() {
     sim.cast_rays(middle + Vector3::new(0.0, 0.0, 1.0), &[-Vector3::z()], 5.0, &mut hits);
     assert!((hits[0] - (1.0 - 0.02)).abs() < 1e-3, "the ray stops on the rod's top: {}", hits[0]);
 }
+
+/// A 2 kg rod hanging level between two standing robots: by symmetry each mount carries half
+/// its weight, and the force on the mount robot points down; a pull on the far robot comes
+/// through the rod as a pull on the mount.
+#[test]
+fn the_rod_mount_force_carries_half_a_level_rods_weight() {
+    let mut a = Configuration::level(stand_joints());
+    a.position.z = 0.29;
+    let mut b = a;
+    b.position.x = 1.2;
+    let mut spec = world(9.81, a);
+    spec.robots.push(RobotSpec {
+        name: "leader".into(),
+        model: Arc::new(RobotModel::go2()),
+        initial: b,
+        payloads: vec![],
+    });
+    let mass = 2.0;
+    spec.rod = Some(tandem_scenarios::sim::RodSpec {
+        robot: 0,
+        mount: Vector3::new(0.1, 0.0, 0.08),
+        direction: Vector3::x(),
+        length: 1.0,
+        radius: 0.015,
+        mass,
+        end: tandem_scenarios::sim::RodEnd::Robot {
+            robot: 1,
+            mount: Vector3::new(-0.1, 0.0, 0.08),
+        },
+    });
+    let mut sim = RapierSim::new(&spec).unwrap();
+    let target = stand_joints();
+    let (mut still, mut pulled) = (Vector3::zeros(), Vector3::zeros());
+    for step in 0..4000 {
+        for r in 0..2 {
+            let state = sim.robot_state(r);
+            let tau =
+                (target - state.config.joints) * 60.0 - state.velocity.fixed_rows::<12>(6) * 2.0;
+            sim.set_joint_torques(r, &tau);
+        }
+        if step >= 2000 {
+            let p = sim.body_pose(BodyRef::Trunk(1)).translation.vector;
+            sim.add_force(BodyRef::Trunk(1), Vector3::new(30.0, 0.0, 0.0), p);
+        }
+        sim.step().unwrap();
+        let force = sim.rod_mount_force().unwrap();
+        if (1000..2000).contains(&step) {
+            still += force / 1000.0;
+        } else if step >= 3000 {
+            pulled += force / 1000.0;
+        }
+    }
+    let half_weight = 0.5 * mass * 9.81;
+    assert!((still.z + half_weight).abs() < 0.05 * half_weight, "{still}");
+    // Horizontally only what the two PD stances press on each other (about a newton).
+    assert!(still.xy().norm() < 0.3 * half_weight, "{still}");
+    assert!(pulled.x > 5.0, "the pull reaches the mount: {pulled}");
+}
