@@ -1,8 +1,14 @@
-//! The leader: what guides a follower. A velocity source (a timed script, [`script`]) drives
-//! [`run`], which keeps the link to the follower ([`link`]): heartbeats, stamped commands, the
-//! round trip and the follower's status. Joystick sources and the vendor-controlled leader
-//! robot come with their issues.
+//! The leader: what guides a follower. A velocity source drives [`run`], which keeps the link to
+//! the follower ([`link`]): heartbeats, stamped commands, the round trip and the follower's
+//! status. The sources: a timed script ([`script`]), a joystick behind the leader's own trait
+//! ([`joystick`], with a gilrs gamepad in [`gamepad`] under the `gamepad` feature), and the
+//! keyboard of a terminal ([`keyboard`]). The vendor-controlled leader robot comes with its
+//! issue.
 
+#[cfg(feature = "gamepad")]
+pub mod gamepad;
+pub mod joystick;
+pub mod keyboard;
 pub mod link;
 pub mod run;
 pub mod script;

@@ -22,7 +22,7 @@ enum Command {
         /// The script (TOML, a list of [[step]] tables).
         file: PathBuf,
     },
-    /// Guide a follower over Zenoh with the commands of a script.
+    /// Guide a follower over Zenoh with a script, a gamepad or the keyboard.
     Run(run_cli::RunArgs),
     /// Make the team's certificates for mutual TLS between leader and followers.
     Pki {

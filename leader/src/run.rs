@@ -3,7 +3,7 @@
 
 use crate::link::{Clock, LeaderLink, status_line};
 use crate::script::CommandScript;
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -16,6 +16,11 @@ pub trait VelocitySource {
     fn command(&mut self, time_s: f64) -> VelocityCommand;
     /// Whether the source has nothing more to say at `time_s`.
     fn done(&self, _time_s: f64) -> bool {
+        false
+    }
+    /// Whether the operator asked to end the run (a keyboard's Esc): unlike [`Self::done`], this
+    /// ends it before `duration_s` too.
+    fn quit(&self) -> bool {
         false
     }
 }
@@ -91,7 +96,7 @@ pub fn run(
         }
         report.time_s = t;
         // A duration overrides the source's end: a script's last command holds until then.
-        let over = options.duration_s.map_or_else(|| source.done(t), |d| t >= d);
+        let over = source.quit() || options.duration_s.map_or_else(|| source.done(t), |d| t >= d);
         if over {
             break;
         }
@@ -109,16 +114,57 @@ pub fn run(
         }
         if options.status_line && last_status.elapsed() >= Duration::from_millis(250) {
             last_status = Instant::now();
-            let _ = write!(stderr, "\r{}", status_line(t, command, &link.view()));
-            let _ = stderr.flush();
+            write_status(&mut stderr, &status_line(t, command, &link.view()));
         }
         std::thread::sleep(Duration::from_millis(1));
     }
     if options.status_line {
-        let _ = writeln!(stderr);
+        // A carriage return too: a keyboard source's raw mode may still be on.
+        let _ = write!(stderr, "\r\n");
     }
     report.echoes = link.view().echoes;
     drop(link);
     let _ = node.close();
     Ok(report)
+}
+
+/// Rewrites the status line in place on a terminal: back to the start of the line, the line cut
+/// to the terminal's width (a line that wrapped could not be rewritten), the rest of the line
+/// cleared (a shorter line leaves no tail). Only `\r` does in raw mode, where `\n` would not
+/// return the carriage. Elsewhere (a log file), one `\r`-separated line as before.
+fn write_status(out: &mut std::io::Stderr, line: &str) {
+    let result = if out.is_terminal() {
+        // A terminal that does not know its size (a bare pty) says 0 columns.
+        let width = match crossterm::terminal::size() {
+            Ok((columns, _)) if columns > 0 => usize::from(columns),
+            _ => 80,
+        };
+        write!(out, "\r{}\x1b[K", fit_to_width(line, width.saturating_sub(1)))
+    } else {
+        write!(out, "\r{line}")
+    };
+    let _ = result.and_then(|()| out.flush());
+}
+
+/// `line` cut to at most `width` characters (a combining mark counts as one, so the cut is never
+/// late).
+fn fit_to_width(line: &str, width: usize) -> &str {
+    line.char_indices().nth(width).map_or(line, |(end, _)| &line[..end])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fit_to_width;
+
+    #[test]
+    fn the_status_line_is_cut_to_the_terminal_on_a_character_boundary() {
+        let line = "t 1.00 s | F̂ (+1.0, +2.0) N";
+        assert_eq!(fit_to_width(line, 1000), line);
+        assert_eq!(fit_to_width(line, 0), "");
+        for width in 0..line.chars().count() {
+            let cut = fit_to_width(line, width);
+            assert_eq!(cut.chars().count(), width);
+            assert!(line.starts_with(cut));
+        }
+    }
 }

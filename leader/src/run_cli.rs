@@ -1,19 +1,51 @@
 //! `tandem-leader run`: the command line of [`tandem_leader::run`].
 
-use clap::Args;
+use clap::{ArgGroup, Args};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use tandem_leader::run::{RunOptions, run};
+use tandem_leader::joystick::TeleopLimits;
+use tandem_leader::keyboard::{KeyboardSource, KeyboardTeleop};
+use tandem_leader::run::{RunOptions, VelocitySource, run};
 use tandem_leader::script::CommandScript;
 use tandem_shared::pki::node_files;
 use tandem_shared::transport::TransportConfig;
 
 #[derive(Debug, Args)]
+#[command(group(ArgGroup::new("source").required(true).args(["script", "gamepad", "keyboard"])))]
 pub(crate) struct RunArgs {
-    /// The script of velocity commands to send (TOML [[step]] tables; `tandem-leader script`
-    /// checks one).
+    /// Send the commands of a script (TOML [[step]] tables; `tandem-leader script` checks one).
     #[arg(long, value_name = "FILE")]
-    script: PathBuf,
+    script: Option<PathBuf>,
+    /// Steer with a gamepad: left stick drives, right stick turns, only while L1 (the deadman)
+    /// is held; B stops until L1 is let go.
+    #[arg(long)]
+    gamepad: bool,
+    /// Which gamepad (the first connected otherwise).
+    #[arg(long, value_name = "N", conflicts_with_all = ["script", "keyboard"])]
+    gamepad_id: Option<usize>,
+    /// Steer from this terminal: W/S, A/D, Q/E step the command, space stops, Esc quits.
+    #[arg(long)]
+    keyboard: bool,
+    /// With --keyboard: stop when no key has come for this long [s].
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        allow_negative_numbers = true,
+        conflicts_with_all = ["script", "gamepad"]
+    )]
+    key_idle_stop_s: Option<f64>,
+    /// Gamepad and keyboard: forward speed at full deflection [m/s].
+    #[arg(long, value_name = "M_PER_S", allow_negative_numbers = true, default_value_t = TeleopLimits::default().max_vx)]
+    max_vx: f64,
+    /// Gamepad and keyboard: sideways speed at full deflection [m/s].
+    #[arg(long, value_name = "M_PER_S", allow_negative_numbers = true, default_value_t = TeleopLimits::default().max_vy)]
+    max_vy: f64,
+    /// Gamepad and keyboard: yaw rate at full deflection [rad/s].
+    #[arg(long, value_name = "RAD_PER_S", allow_negative_numbers = true, default_value_t = TeleopLimits::default().max_yaw_rate)]
+    max_yaw_rate: f64,
+    /// Gamepad: stick deflection (fraction of full) that commands nothing.
+    #[arg(long, value_name = "FRACTION", allow_negative_numbers = true, default_value_t = TeleopLimits::default().dead_zone)]
+    dead_zone: f64,
     /// The follower to guide.
     #[arg(long, default_value = "follower")]
     follower: String,
@@ -38,7 +70,7 @@ pub(crate) struct RunArgs {
     /// Commands per second.
     #[arg(long, default_value_t = 50.0)]
     command_hz: f64,
-    /// Stop after this long [s] (the script's end otherwise).
+    /// Stop after this long [s] (the script's end, or Esc or Ctrl-C otherwise).
     #[arg(long, value_name = "SECONDS")]
     duration_s: Option<f64>,
     /// No live status line.
@@ -46,10 +78,54 @@ pub(crate) struct RunArgs {
     quiet: bool,
 }
 
-/// Exit 0 after the script, 2 for bad input, 3 when the link failed.
+/// The source the flags name; made last in the setup, because the keyboard's raw mode starts
+/// with it.
+fn source(args: &RunArgs, limits: TeleopLimits) -> anyhow::Result<Box<dyn VelocitySource>> {
+    if let Some(file) = &args.script {
+        return Ok(Box::new(CommandScript::from_file(file)?));
+    }
+    if args.keyboard {
+        if let Some(idle) = args.key_idle_stop_s {
+            anyhow::ensure!(
+                idle.is_finite() && idle > 0.0,
+                "--key-idle-stop-s: expected a finite value > 0, got {idle}"
+            );
+        }
+        let teleop = KeyboardTeleop::new(limits);
+        let teleop = match args.key_idle_stop_s {
+            Some(idle) => teleop.with_idle_stop(idle),
+            None => teleop,
+        };
+        return Ok(Box::new(KeyboardSource::new(teleop)?));
+    }
+    gamepad(args.gamepad_id, limits)
+}
+
+#[cfg(feature = "gamepad")]
+fn gamepad(id: Option<usize>, limits: TeleopLimits) -> anyhow::Result<Box<dyn VelocitySource>> {
+    use tandem_leader::gamepad::GilrsJoystick;
+    use tandem_leader::joystick::JoystickSource;
+    let pad = GilrsJoystick::open(id)?;
+    eprintln!("gamepad {}: {}; hold L1 to move, B stops until L1 is let go", pad.id(), pad.name());
+    Ok(Box::new(JoystickSource::new(pad, limits)?))
+}
+
+#[cfg(not(feature = "gamepad"))]
+fn gamepad(_id: Option<usize>, _limits: TeleopLimits) -> anyhow::Result<Box<dyn VelocitySource>> {
+    anyhow::bail!("--gamepad: this tandem-leader was built without the `gamepad` feature")
+}
+
+/// Exit 0 when the source is done (or after --duration-s, or SIGINT), 2 for bad input (no
+/// gamepad, no terminal), 3 when the link failed.
 pub(crate) fn execute(args: RunArgs) -> ExitCode {
     let setup = || -> anyhow::Result<_> {
-        let script = CommandScript::from_file(&args.script)?;
+        let limits = TeleopLimits {
+            max_vx: args.max_vx,
+            max_vy: args.max_vy,
+            max_yaw_rate: args.max_yaw_rate,
+            dead_zone: args.dead_zone,
+        };
+        limits.validate()?;
         for (flag, rate) in
             [("--heartbeat-hz", args.heartbeat_hz), ("--command-hz", args.command_hz)]
         {
@@ -77,16 +153,19 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
             status_line: !args.quiet,
         };
         let shutdown = tandem_shared::recorder::shutdown_flag()?;
-        Ok((script, options, shutdown))
+        Ok((source(&args, limits)?, options, shutdown))
     };
-    let (mut script, options, shutdown) = match setup() {
+    let (mut source, options, shutdown) = match setup() {
         Ok(setup) => setup,
         Err(err) => {
             eprintln!("error: {err:#}");
             return ExitCode::from(2);
         }
     };
-    match run(&mut script, &options, &shutdown) {
+    let result = run(source.as_mut(), &options, &shutdown);
+    // Ends the keyboard's raw mode before anything more is printed.
+    drop(source);
+    match result {
         Ok(report) => {
             eprintln!(
                 "tandem-leader: done at {:.3} s: {} heartbeats, {} commands sent, {} echoes back",
