@@ -4,6 +4,8 @@
 
 #![allow(dead_code)]
 
+pub(crate) mod decode_check;
+
 use std::fmt::Debug;
 use tandem_shared::msg::Message;
 use tandem_shared::msg::builtin_interfaces::Time;

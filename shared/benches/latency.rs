@@ -1,0 +1,274 @@
+//! One-way latency of the leader's velocity command to the follower, over Zenoh on loopback,
+//! encode and decode included.
+//!
+//! `cargo bench -p tandem-shared --features zenoh --bench latency`
+//!
+//! Two nodes in one process, set up as the real processes are: the follower listens on plain TCP
+//! on loopback, the leader connects, both through [`TransportConfig`]; the command is a
+//! `geometry_msgs/TwistStamped` on the follower's `cmd_vel` key, published with the command QoS
+//! (RealTime, Drop, express) and received through [`Node::subscribe`] with the follower's size
+//! limit. Being in one process, both ends read the same [`Instant`] clock, so the latency is
+//! measured one way: from before the leader encodes to the moment the follower's callback holds
+//! the decoded message (the callback stamps its arrival and hands it back through a bounded
+//! channel, so the main thread's wake-up is not counted).
+//!
+//! Two measurements of each path:
+//! - criterion's median, with commands back to back (the next one leaves when the previous one
+//!   has arrived, so exactly one is in flight);
+//! - p50 and p99 over 10,000 commands paced at 500 Hz (one every 2 ms, one in flight), which
+//!   lets Zenoh's threads go idle between commands as they do in a real run; printed to stderr.
+//!
+//! The reference is the same command encoded, sent as bytes through a `sync_channel` to another
+//! thread that decodes it: the cost of encoding, decoding and one thread hand-off without the
+//! network, to read the Zenoh figures against on a loaded machine.
+
+#![allow(missing_docs)]
+
+#[allow(dead_code)]
+#[path = "../tests/common/loopback.rs"]
+mod loopback;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::time::{Duration, Instant};
+use tandem_shared::cdr::CdrWriter;
+use tandem_shared::keys::Topic;
+use tandem_shared::msg::Message;
+use tandem_shared::msg::builtin_interfaces::Time;
+use tandem_shared::msg::geometry_msgs::{Twist, TwistStamped, Vector3};
+use tandem_shared::msg::std_msgs::Header;
+use tandem_shared::transport::{Node, Publisher, Subscription, TransportConfig};
+
+const ROBOT: &str = "follower";
+/// The follower's limit on a command payload (its runtime's `MAX_LINK_BYTES`).
+const MAX_LINK_BYTES: usize = 256;
+/// How long a command may take before it counts as lost.
+const LOST_AFTER: Duration = Duration::from_secs(1);
+/// The paced sample: commands, and the interval between them (500 Hz).
+const PACED_COMMANDS: usize = 10_000;
+const PACED_PERIOD: Duration = Duration::from_millis(2);
+
+/// An arrival: the command's stamp (which identifies it) and when it was decoded.
+type Arrival = (Time, Instant);
+
+/// A way of getting a command from the leader to the follower.
+trait OneWay {
+    /// Sends `command` stamped now and waits for it; the time from before its encoding to after
+    /// its decoding, or `None` if it did not arrive within [`LOST_AFTER`].
+    fn one_way(&mut self, command: &mut TwistStamped) -> Option<Duration>;
+}
+
+/// Stamps `command` with the time since `epoch` (the leader stamps on its own clock) and waits on
+/// `arrivals` for that stamp, skipping stragglers from commands that were counted lost.
+fn wait_for(
+    arrivals: &Receiver<Arrival>,
+    command: &TwistStamped,
+    start: Instant,
+) -> Option<Duration> {
+    loop {
+        match arrivals.recv_timeout(LOST_AFTER) {
+            Ok((stamp, at)) if stamp == command.header.stamp => return Some(at - start),
+            Ok(_) => {}
+            Err(_) => return None,
+        }
+    }
+}
+
+fn stamp(epoch: Instant, now: Instant) -> Time {
+    Time::from_nanos(i64::try_from(now.duration_since(epoch).as_nanos()).unwrap_or(i64::MAX))
+}
+
+/// The follower and leader nodes, the leader's command publisher and the follower's
+/// subscription.
+struct ZenohLink {
+    epoch: Instant,
+    publisher: Publisher<TwistStamped>,
+    arrivals: Receiver<Arrival>,
+    _subscription: Subscription,
+    follower: Node,
+    leader: Node,
+}
+
+impl ZenohLink {
+    fn open() -> Self {
+        let endpoint = format!("tcp/127.0.0.1:{}", loopback::free_port());
+        let config = |listen: Vec<String>, connect: Vec<String>| TransportConfig {
+            team: "bench".into(),
+            listen,
+            connect,
+            tls: None,
+            commander: None,
+        };
+        let follower = Node::open(&config(vec![endpoint.clone()], vec![])).expect("follower");
+        let leader = Node::open(&config(vec![], vec![endpoint])).expect("leader");
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while follower.peer_count() == 0 || leader.peer_count() == 0 {
+            assert!(Instant::now() < deadline, "the peers never connected");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let (arrived, arrivals) = sync_channel::<Arrival>(64);
+        let subscription = follower
+            .subscribe::<TwistStamped, _>(ROBOT, Topic::CmdVel, MAX_LINK_BYTES, move |command| {
+                let at = Instant::now();
+                // Full only if the bench stopped reading; then the arrival is not wanted.
+                let _ = arrived.try_send((command.header.stamp, at));
+            })
+            .expect("subscribe");
+        let publisher = leader.publisher(ROBOT, Topic::CmdVel).expect("publisher");
+        let mut link = Self {
+            epoch: Instant::now(),
+            publisher,
+            arrivals,
+            _subscription: subscription,
+            follower,
+            leader,
+        };
+        // The subscription takes a moment to reach the leader: send until one arrives.
+        let mut command = command();
+        while link.one_way(&mut command).is_none() {
+            assert!(Instant::now() < deadline, "no command arrived");
+        }
+        link
+    }
+}
+
+impl OneWay for ZenohLink {
+    fn one_way(&mut self, command: &mut TwistStamped) -> Option<Duration> {
+        let start = Instant::now();
+        command.header.stamp = stamp(self.epoch, start);
+        self.publisher.put(command).expect("put");
+        wait_for(&self.arrivals, command, start)
+    }
+}
+
+/// The reference: the encoded command through a bounded channel to a thread that decodes it.
+struct ThreadLink {
+    epoch: Instant,
+    writer: CdrWriter,
+    to_follower: SyncSender<Vec<u8>>,
+    arrivals: Receiver<Arrival>,
+}
+
+impl ThreadLink {
+    fn open() -> Self {
+        let (to_follower, payloads) = sync_channel::<Vec<u8>>(64);
+        let (arrived, arrivals) = sync_channel::<Arrival>(64);
+        std::thread::Builder::new()
+            .name("reference-follower".into())
+            .spawn(move || {
+                // Ends when the bench drops its sender.
+                for payload in payloads {
+                    if let Ok(command) = TwistStamped::from_cdr(&payload) {
+                        let at = Instant::now();
+                        let _ = arrived.try_send((command.header.stamp, at));
+                    }
+                }
+            })
+            .expect("spawn the reference follower");
+        Self { epoch: Instant::now(), writer: CdrWriter::new(), to_follower, arrivals }
+    }
+}
+
+impl OneWay for ThreadLink {
+    fn one_way(&mut self, command: &mut TwistStamped) -> Option<Duration> {
+        let start = Instant::now();
+        command.header.stamp = stamp(self.epoch, start);
+        self.writer.clear();
+        command.write(&mut self.writer);
+        // A fresh buffer per command, as a network stack copies the payload into its own.
+        self.to_follower.send(self.writer.as_bytes().to_vec()).expect("reference follower");
+        wait_for(&self.arrivals, command, start)
+    }
+}
+
+fn command() -> TwistStamped {
+    TwistStamped {
+        header: Header::new(Time::default(), "base"),
+        twist: Twist {
+            linear: Vector3 { x: 0.5, y: -0.1, z: 0.0 },
+            angular: Vector3 { x: 0.0, y: 0.0, z: 0.3 },
+        },
+    }
+}
+
+/// Back to back, retrying lost commands (counted in `lost`); the sum of `iters` latencies.
+fn back_to_back(link: &mut impl OneWay, iters: u64, lost: &mut u64) -> Duration {
+    let mut command = command();
+    let mut total = Duration::ZERO;
+    for _ in 0..iters {
+        total += loop {
+            match link.one_way(&mut command) {
+                Some(latency) => break latency,
+                None => *lost += 1,
+            }
+        };
+    }
+    total
+}
+
+/// The nearest-rank percentile `p` (0..=100) of sorted `values`.
+fn percentile(sorted: &[Duration], p: usize) -> Duration {
+    let rank = (sorted.len() * p).div_ceil(100).max(1);
+    sorted[rank - 1]
+}
+
+/// [`PACED_COMMANDS`] commands at [`PACED_PERIOD`]; prints and returns p50 and p99.
+fn paced(name: &str, link: &mut impl OneWay) -> (Duration, Duration) {
+    let mut command = command();
+    let mut latencies = Vec::with_capacity(PACED_COMMANDS);
+    let mut lost = 0usize;
+    let start = Instant::now();
+    for i in 0..PACED_COMMANDS as u32 {
+        if let Some(wait) = (start + PACED_PERIOD * i).checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        match link.one_way(&mut command) {
+            Some(latency) => latencies.push(latency),
+            None => lost += 1,
+        }
+    }
+    latencies.sort_unstable();
+    let (p50, p99) = (percentile(&latencies, 50), percentile(&latencies, 99));
+    eprintln!(
+        "{name}: {} commands at {} Hz: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs, {lost} lost",
+        latencies.len(),
+        1.0 / PACED_PERIOD.as_secs_f64(),
+        p50.as_secs_f64() * 1e6,
+        p99.as_secs_f64() * 1e6,
+        latencies.last().copied().unwrap_or_default().as_secs_f64() * 1e6,
+    );
+    (p50, p99)
+}
+
+fn latency(c: &mut Criterion) {
+    let mut zenoh = ZenohLink::open();
+    let mut reference = ThreadLink::open();
+    let mut lost = 0;
+    let mut group = c.benchmark_group("leader to follower, TwistStamped one way");
+    group.bench_function("zenoh, tcp on loopback", |b| {
+        b.iter_custom(|iters| back_to_back(&mut zenoh, iters, &mut lost))
+    });
+    group.bench_function("sync_channel between threads (reference)", |b| {
+        b.iter_custom(|iters| back_to_back(&mut reference, iters, &mut lost))
+    });
+    group.finish();
+    if lost > 0 {
+        eprintln!("{lost} commands lost and resent during the back-to-back runs");
+    }
+
+    // `cargo bench` passes --bench; `cargo test --benches` runs each bench once without it, and
+    // should not spend 40 s on the paced sample.
+    if std::env::args().any(|arg| arg == "--bench") {
+        let (zenoh_p50, zenoh_p99) = paced("zenoh, tcp on loopback", &mut zenoh);
+        let (reference_p50, reference_p99) = paced("sync_channel (reference)", &mut reference);
+        eprintln!(
+            "zenoh / reference: p50 {:.1}x, p99 {:.1}x",
+            zenoh_p50.as_secs_f64() / reference_p50.as_secs_f64(),
+            zenoh_p99.as_secs_f64() / reference_p99.as_secs_f64(),
+        );
+    }
+    assert_eq!(zenoh.follower.malformed() + zenoh.leader.malformed(), 0, "a payload was refused");
+}
+
+criterion_group!(benches, latency);
+criterion_main!(benches);
