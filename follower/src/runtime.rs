@@ -126,11 +126,7 @@ impl LeaderLink {
         let commands =
             node.subscribe::<TwistStamped, _>(robot, Topic::CmdVel, MAX_LINK_BYTES, move |cmd| {
                 let now = f64::from_bits(c.load(Ordering::Relaxed));
-                let command = VelocityCommand {
-                    vx: cmd.twist.linear.x,
-                    vy: cmd.twist.linear.y,
-                    yaw_rate: cmd.twist.angular.z,
-                };
+                let command = VelocityCommand::from_twist(&cmd.twist);
                 if let Ok(mut monitor) = m.lock() {
                     monitor.on_command(now, cmd.header.stamp.to_seconds(), command);
                 }

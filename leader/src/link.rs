@@ -14,7 +14,7 @@ use tandem_shared::command::VelocityCommand;
 use tandem_shared::keys::Topic;
 use tandem_shared::msg::Message;
 use tandem_shared::msg::builtin_interfaces::Time;
-use tandem_shared::msg::geometry_msgs::{Twist, TwistStamped, Vector3, WrenchStamped};
+use tandem_shared::msg::geometry_msgs::{TwistStamped, Vector3, WrenchStamped};
 use tandem_shared::msg::std_msgs::Header;
 use tandem_shared::msg::tandem_msgs::{FollowerStatus, Heartbeat};
 use tandem_shared::transport::{Node, Publisher, Subscription, TransportError};
@@ -147,14 +147,7 @@ impl LeaderLink {
 
     /// Sends `command` (the follower's base frame), stamped `time_s`.
     pub fn command(&mut self, time_s: f64, command: VelocityCommand) -> Result<(), TransportError> {
-        let message = TwistStamped {
-            header: Header::new(Time::from_seconds(time_s), "base"),
-            twist: Twist {
-                linear: Vector3 { x: command.vx, y: command.vy, z: 0.0 },
-                angular: Vector3 { x: 0.0, y: 0.0, z: command.yaw_rate },
-            },
-        };
-        self.commands.put(&message)
+        self.commands.put(&command.stamped(time_s))
     }
 
     /// What the leader knows of the follower.

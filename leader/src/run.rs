@@ -8,6 +8,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use tandem_shared::command::VelocityCommand;
+use tandem_shared::keys::Topic;
+use tandem_shared::msg::geometry_msgs::TwistStamped;
 use tandem_shared::transport::{Node, TransportConfig, TransportError};
 
 /// Where velocity commands come from.
@@ -43,6 +45,11 @@ impl VelocitySource for CommandScript {
 pub struct RunOptions {
     /// The follower to guide.
     pub follower: String,
+    /// A leader robot this leader drives (a Go2 under its vendor's controller, carrying the
+    /// other end of the rod): the source's commands go to that robot's `vendor_cmd_vel` key,
+    /// and the follower is sent standing commands with its heartbeats, so that it moves only
+    /// with the rod's force.
+    pub drive: Option<String>,
     /// The network.
     pub transport: TransportConfig,
     /// Take time from the simulation clock instead of the wall clock.
@@ -81,6 +88,10 @@ pub fn run(
     let clock =
         Arc::new(if options.sim_clock { Clock::sim(&node)? } else { Clock::Wall(Instant::now()) });
     let mut link = LeaderLink::new(&node, &options.follower, Arc::clone(&clock))?;
+    let mut driven = match &options.drive {
+        Some(robot) => Some(node.publisher::<TwistStamped>(robot, Topic::VendorCmdVel)?),
+        None => None,
+    };
     let (heartbeat_period, command_period) = (1.0 / options.heartbeat_hz, 1.0 / options.command_hz);
     let (mut next_heartbeat, mut next_command) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     let mut report = RunReport { heartbeats: 0, commands: 0, echoes: 0, time_s: f64::NAN };
@@ -108,7 +119,13 @@ pub fn run(
         }
         if t >= next_command {
             command = source.command(t);
-            link.command(t, command)?;
+            match &mut driven {
+                Some(robot) => {
+                    robot.put(&command.stamped(t))?;
+                    link.command(t, VelocityCommand::STOP)?;
+                }
+                None => link.command(t, command)?,
+            }
             report.commands += 1;
             next_command = (next_command + command_period).max(t);
         }

@@ -61,6 +61,10 @@ pub(crate) struct RunArgs {
     /// Directory with the team's certificates (`tandem-leader pki`): ca.pem, NAME.pem, NAME.key.
     #[arg(long, value_name = "DIR")]
     tls_dir: Option<PathBuf>,
+    /// Drive this leader robot (under its vendor's controller, the rod's other end) with the
+    /// source; the follower then gets standing commands and follows by the rod alone.
+    #[arg(long, value_name = "ROBOT")]
+    drive: Option<String>,
     /// Take time from the simulation's clock (a follower whose robot is simulated).
     #[arg(long)]
     sim_clock: bool,
@@ -145,6 +149,7 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
         transport.zenoh_config()?;
         let options = RunOptions {
             follower: args.follower.clone(),
+            drive: args.drive.clone(),
             transport,
             sim_clock: args.sim_clock,
             heartbeat_hz: args.heartbeat_hz,

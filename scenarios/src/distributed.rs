@@ -13,7 +13,7 @@
 //! printed and the runner waits (up to [`crate::remote::STARTUP_TIMEOUT`]) for someone to start
 //! them.
 
-use crate::remote::{RemoteFollower, STARTUP_TIMEOUT};
+use crate::remote::{RemoteFollower, STARTUP_TIMEOUT, VendorCommands};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
@@ -80,6 +80,10 @@ pub struct FollowerProcess<'a> {
     pub config: &'a toml::Table,
     /// Its leader's script, if it has one.
     pub script: Option<&'a CommandScript>,
+    /// The robot its leader drives with the script (`tandem-leader run --drive`), a leader robot
+    /// under its vendor's controller; the follower itself then gets standing commands and
+    /// follows by the rod.
+    pub drive: Option<&'a str>,
     /// How long the leader keeps the script's last command [s]: the scenario's duration.
     pub duration_s: f64,
 }
@@ -160,7 +164,7 @@ impl Team {
                     out_dir.join(format!("{}.leader.toml", follower.name)),
                     &script.to_toml(),
                 )?;
-                let leader_args: Vec<String> = vec![
+                let mut leader_args: Vec<String> = vec![
                     "run".into(),
                     "--script".into(),
                     script.display().to_string(),
@@ -177,6 +181,9 @@ impl Team {
                     format!("{}", follower.duration_s + 1.0),
                     "--quiet".into(),
                 ];
+                if let Some(robot) = follower.drive {
+                    leader_args.extend(["--drive".into(), robot.into()]);
+                }
                 team.launch(
                     follower.name,
                     "tandem-leader",
@@ -258,6 +265,11 @@ impl Team {
             })?;
         self.children.push((format!("{robot} {program_name}"), child));
         Ok(())
+    }
+
+    /// The commands of the vendor-controlled robot `name`, from the leader that drives it.
+    pub fn vendor_commands(&self, name: &str) -> Result<VendorCommands, TransportError> {
+        VendorCommands::new(&self.node, name)
     }
 
     /// The robot `name` served to its process.

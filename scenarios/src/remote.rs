@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tandem_follower::port::Telemetry;
 use tandem_follower::robot_port::{self, joint_command};
-use tandem_shared::command::JointCommand;
+use tandem_shared::command::{JointCommand, VelocityCommand};
 use tandem_shared::keys::Topic;
 use tandem_shared::msg::Message;
 use tandem_shared::msg::builtin_interfaces::Time;
@@ -209,5 +209,50 @@ impl Controller for RemoteFollower {
 
     fn failure(&self) -> Option<String> {
         self.failure.clone()
+    }
+}
+
+/// The velocity commands of a vendor-controlled robot in the simulation, from the leader
+/// process that drives it (`tandem-leader run --drive NAME`) on its `vendor_cmd_vel` key: the
+/// robot's own controller runs in the simulator, as the vendor's runs on a real robot.
+pub struct VendorCommands {
+    /// The newest command by stamp: (stamp on the simulation clock [s], command).
+    latest: Arc<Mutex<Option<(f64, VelocityCommand)>>>,
+    _subscription: Subscription,
+}
+
+/// Largest velocity command taken.
+const MAX_COMMAND_BYTES: usize = 512;
+
+impl VendorCommands {
+    /// Listens for robot `name`'s commands on `node`.
+    pub fn new(node: &Node, name: &str) -> Result<Self, TransportError> {
+        let latest = Arc::new(Mutex::new(None::<(f64, VelocityCommand)>));
+        let l = Arc::clone(&latest);
+        let subscription = node.subscribe::<TwistStamped, _>(
+            name,
+            Topic::VendorCmdVel,
+            MAX_COMMAND_BYTES,
+            move |message| {
+                let stamp = message.header.stamp.to_seconds();
+                let command = VelocityCommand::from_twist(&message.twist);
+                if let Ok(mut latest) = l.lock() {
+                    // A late arrival older than the command in force is dropped.
+                    if latest.is_none_or(|(newest, _)| stamp >= newest) && command.is_finite() {
+                        *latest = Some((stamp, command));
+                    }
+                }
+            },
+        )?;
+        Ok(Self { latest, _subscription: subscription })
+    }
+
+    /// The command in force at `time_s` (simulation clock), aged by its stamp; none before the
+    /// first.
+    pub fn input(&self, time_s: f64) -> LeaderInput {
+        match self.latest.lock().ok().and_then(|l| *l) {
+            Some((stamp, command)) => LeaderInput { command, age_s: (time_s - stamp).max(0.0) },
+            None => LeaderInput::NONE,
+        }
     }
 }

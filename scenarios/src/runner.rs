@@ -10,6 +10,7 @@ use crate::metrics::{Metrics, Stats};
 use crate::plots::{self, Series};
 use crate::random::Rng;
 use crate::rapier_backend::RapierSim;
+use crate::remote::VendorCommands;
 use crate::scenario::{
     ControllerSpec, Hand, JointsSpec, RodEnd as ScenarioRodEnd, Scenario, ScenarioError,
 };
@@ -28,7 +29,7 @@ use tandem_follower::model::RobotModel;
 use tandem_follower::robot_port::{self, vector3 as vec3};
 use tandem_follower::{Configuration, Vector12};
 use tandem_leader::script::CommandScript;
-use tandem_shared::command::{JointCommand, VelocityCommand};
+use tandem_shared::command::JointCommand;
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{self as geo, PoseWithCovariance, TwistWithCovariance};
 use tandem_shared::msg::nav_msgs::Odometry;
@@ -178,6 +179,27 @@ struct Channels {
     follower_state: Channel<Scalars>,
 }
 
+/// Where a robot's velocity commands come from.
+enum Commands {
+    /// None: it stands.
+    None,
+    /// Its scenario's script, in the simulator.
+    Script(CommandScript),
+    /// The leader process that drives it (a distributed run's leader robot).
+    Driven(VendorCommands),
+}
+
+impl Commands {
+    /// The command in force at `t` with its age.
+    fn input(&self, t: f64) -> LeaderInput {
+        match self {
+            Commands::None => LeaderInput::NONE,
+            Commands::Script(script) => LeaderInput::fresh(script.command_at(t)),
+            Commands::Driven(link) => link.input(t),
+        }
+    }
+}
+
 struct RobotRun {
     name: String,
     prefix: String,
@@ -187,7 +209,7 @@ struct RobotRun {
     latency: Option<LatencyLine<JointCommand>>,
     readings: JointReadings,
     imu_reading: ImuReading,
-    script: Option<CommandScript>,
+    commands: Commands,
     tracking: Tracking,
     applied_torques: Vector12,
     imu: ImuSensor,
@@ -366,12 +388,16 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                 .iter()
                 .zip(&scripts)
                 .filter_map(|(r, script)| match &r.controller {
-                    ControllerSpec::Follower { config } => Some(FollowerProcess {
-                        name: &r.name,
-                        config,
-                        script: script.as_ref(),
-                        duration_s: scenario.duration_s,
-                    }),
+                    ControllerSpec::Follower { config } => {
+                        let driven = scenario.driven_leader(&r.name);
+                        Some(FollowerProcess {
+                            name: &r.name,
+                            config,
+                            script: driven.map_or(script.as_ref(), |j| scripts[j].as_ref()),
+                            drive: driven.map(|j| scenario.robots[j].name.as_str()),
+                            duration_s: scenario.duration_s,
+                        })
+                    }
                     _ => None,
                 })
                 .collect();
@@ -379,6 +405,11 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                 .map_err(|e| RunError::Output(e.to_string()))?;
             Some(team)
         }
+    };
+    // Leader robots driven by a leader process (distributed runs).
+    let driven: Vec<usize> = match &team {
+        Some(_) => scenario.robots.iter().filter_map(|r| scenario.driven_leader(&r.name)).collect(),
+        None => Vec::new(),
     };
     let mut robots = Vec::with_capacity(world.robots.len());
     for (i, spec) in world.robots.iter().enumerate() {
@@ -424,7 +455,15 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                 .map(|l| LatencyLine::new(l, dt, Rng::new(seed, 100 + i as u64))),
             readings: JointReadings::default(),
             imu_reading: imu.reading().expect("updated"),
-            script: scenario_robot.command_script().map(|s| s.expect("validated")),
+            commands: match &team {
+                Some(team) if driven.contains(&i) => Commands::Driven(
+                    team.vendor_commands(&spec.name)
+                        .map_err(|e| RunError::Output(e.to_string()))?,
+                ),
+                _ => scenario_robot
+                    .command_script()
+                    .map_or(Commands::None, |s| Commands::Script(s.expect("validated"))),
+            },
             tracking: Tracking::new(
                 scenario.tracking_after_s(),
                 scenario.settle_s(),
@@ -503,10 +542,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
             }
             if robot.control_gate.fires(step) {
                 let sensors = Sensors { time_s: t, joints: robot.readings, imu: robot.imu_reading };
-                let leader = robot
-                    .script
-                    .as_ref()
-                    .map_or(LeaderInput::NONE, |s| LeaderInput::fresh(s.command_at(t)));
+                let leader = robot.commands.input(t);
                 robot.controller.tick(&sensors, &leader, &mut robot.command);
                 if let Some(problem) = robot.controller.failure() {
                     return Err(RunError::Controller {
@@ -658,8 +694,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                     robot.lateral_speed.add(v.y.abs());
                     robot.foot_force.add(feet);
                 }
-                let command =
-                    robot.script.as_ref().map_or(VelocityCommand::STOP, |s| s.command_at(t));
+                let command = robot.commands.input(t).command;
                 let yaw = c.orientation.euler_angles().2;
                 robot.tracking.sample(
                     &TruthSample {

@@ -585,6 +585,18 @@ impl Scenario {
         self.metrics.tracking_after_s.unwrap_or_else(|| self.settle_s())
     }
 
+    /// The leader robot that `follower`'s leader process drives in a distributed run: a
+    /// robot under its vendor's controller, with commands, at the far end of the rod from
+    /// `follower`. Its commands are then sent by that process rather than by the simulator.
+    pub fn driven_leader(&self, follower: &str) -> Option<usize> {
+        let rod = self.rod.as_ref().filter(|rod| rod.robot == follower)?;
+        let RodEnd::Robot(end) = rod.end_kind() else { return None };
+        let index = self.robot_index(end)?;
+        let robot = &self.robots[index];
+        (matches!(robot.controller, ControllerSpec::Vendor { .. }) && !robot.command.is_empty())
+            .then_some(index)
+    }
+
     /// Index of the robot with this name.
     pub fn robot_index(&self, name: &str) -> Option<usize> {
         self.robots.iter().position(|r| r.name == name)

@@ -1,6 +1,10 @@
 //! The leader's command to its follower (paper Section II-D): a velocity in the follower's
 //! base frame, v_cmd = [v_x, v_y, ω_z].
 
+use crate::msg::builtin_interfaces::Time;
+use crate::msg::geometry_msgs::{Twist, TwistStamped, Vector3};
+use crate::msg::std_msgs::Header;
+
 /// A planar velocity command in the base frame B.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct VelocityCommand {
@@ -19,6 +23,37 @@ impl VelocityCommand {
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
         self.vx.is_finite() && self.vy.is_finite() && self.yaw_rate.is_finite()
+    }
+
+    /// The command on the wire: `geometry_msgs/TwistStamped` in frame `base`, stamped
+    /// `time_s` on the sender's clock.
+    pub fn stamped(&self, time_s: f64) -> TwistStamped {
+        TwistStamped {
+            header: Header::new(Time::from_seconds(time_s), "base"),
+            twist: Twist {
+                linear: Vector3 { x: self.vx, y: self.vy, z: 0.0 },
+                angular: Vector3 { x: 0.0, y: 0.0, z: self.yaw_rate },
+            },
+        }
+    }
+
+    /// The planar part of a twist (linear x, y and angular z; the rest is not a command).
+    pub fn from_twist(twist: &Twist) -> Self {
+        Self { vx: twist.linear.x, vy: twist.linear.y, yaw_rate: twist.angular.z }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_command_comes_back_from_its_stamped_twist() {
+        let command = VelocityCommand { vx: 0.4, vy: -0.2, yaw_rate: 0.7 };
+        let stamped = command.stamped(12.25);
+        assert_eq!(VelocityCommand::from_twist(&stamped.twist), command);
+        assert_eq!(stamped.header.stamp.to_seconds(), 12.25);
+        assert_eq!(stamped.header.frame_id, "base");
     }
 }
 
