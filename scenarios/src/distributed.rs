@@ -97,7 +97,7 @@ pub struct Team {
 
 /// The program `name`: `$variable` if set, else beside this executable (cargo puts a
 /// workspace's binaries in one folder), else one folder up (a test binary's `deps/`).
-fn program(name: &str, variable: &str) -> PathBuf {
+pub fn program(name: &str, variable: &str) -> PathBuf {
     if let Some(path) = std::env::var_os(variable) {
         return path.into();
     }
@@ -113,6 +113,65 @@ fn write(path: PathBuf, text: &str) -> Result<PathBuf, DistributedError> {
     std::fs::write(&path, text)
         .map_err(|source| DistributedError::Write { path: path.clone(), source })?;
     Ok(path)
+}
+
+/// The arguments of follower `index`'s `tandem-follower run` and, when it has a script, of its
+/// leader's `tandem-leader run`, with their files in `out_dir` (`NAME.follower.toml`,
+/// `NAME.leader.toml`, which [`Team::start`] writes, and the follower's `NAME.follower.mcap`).
+pub fn process_args(
+    options: &DistributedOptions,
+    index: usize,
+    follower: &FollowerProcess<'_>,
+    out_dir: &Path,
+) -> (Vec<String>, Option<Vec<String>>) {
+    let sim_endpoint = format!("tcp/127.0.0.1:{}", options.base_port);
+    let endpoint = format!("tcp/127.0.0.1:{}", options.base_port as usize + 1 + index);
+    let file =
+        |suffix: &str| out_dir.join(format!("{}.{suffix}", follower.name)).display().to_string();
+    let follower_args = [
+        "run",
+        "--name",
+        follower.name,
+        "--team",
+        &options.team,
+        "--listen",
+        &endpoint,
+        "--connect",
+        &sim_endpoint,
+        "--config",
+        &file("follower.toml"),
+        "--record",
+        &file("follower.mcap"),
+    ]
+    .map(String::from)
+    .to_vec();
+    let leader_args = follower.script.map(|_| {
+        let duration = format!("{}", follower.duration_s + 1.0);
+        let mut args = [
+            "run",
+            "--script",
+            &file("leader.toml"),
+            "--follower",
+            follower.name,
+            "--team",
+            &options.team,
+            "--connect",
+            &endpoint,
+            "--connect",
+            &sim_endpoint,
+            "--sim-clock",
+            "--duration-s",
+            &duration,
+            "--quiet",
+        ]
+        .map(String::from)
+        .to_vec();
+        if let Some(robot) = follower.drive {
+            args.extend(["--drive".into(), robot.into()]);
+        }
+        args
+    });
+    (follower_args, leader_args)
 }
 
 impl Team {
@@ -132,26 +191,14 @@ impl Team {
         })?;
         let mut team = Self { node, options: options.clone(), children: Vec::new() };
         for (i, follower) in followers.iter().enumerate() {
-            let endpoint = format!("tcp/127.0.0.1:{}", options.base_port as usize + 1 + i);
-            let config = write(
+            write(
                 out_dir.join(format!("{}.follower.toml", follower.name)),
                 &follower.config.to_string(),
             )?;
-            let follower_args: Vec<String> = vec![
-                "run".into(),
-                "--name".into(),
-                follower.name.into(),
-                "--team".into(),
-                options.team.clone(),
-                "--listen".into(),
-                endpoint.clone(),
-                "--connect".into(),
-                sim_endpoint.clone(),
-                "--config".into(),
-                config.display().to_string(),
-                "--record".into(),
-                out_dir.join(format!("{}.follower.mcap", follower.name)).display().to_string(),
-            ];
+            if let Some(script) = follower.script {
+                write(out_dir.join(format!("{}.leader.toml", follower.name)), &script.to_toml())?;
+            }
+            let (follower_args, leader_args) = process_args(options, i, follower, out_dir);
             team.launch(
                 follower.name,
                 "tandem-follower",
@@ -159,31 +206,7 @@ impl Team {
                 &follower_args,
                 out_dir,
             )?;
-            if let Some(script) = follower.script {
-                let script = write(
-                    out_dir.join(format!("{}.leader.toml", follower.name)),
-                    &script.to_toml(),
-                )?;
-                let mut leader_args: Vec<String> = vec![
-                    "run".into(),
-                    "--script".into(),
-                    script.display().to_string(),
-                    "--follower".into(),
-                    follower.name.into(),
-                    "--team".into(),
-                    options.team.clone(),
-                    "--connect".into(),
-                    endpoint,
-                    "--connect".into(),
-                    sim_endpoint.clone(),
-                    "--sim-clock".into(),
-                    "--duration-s".into(),
-                    format!("{}", follower.duration_s + 1.0),
-                    "--quiet".into(),
-                ];
-                if let Some(robot) = follower.drive {
-                    leader_args.extend(["--drive".into(), robot.into()]);
-                }
+            if let Some(leader_args) = leader_args {
                 team.launch(
                     follower.name,
                     "tandem-leader",
