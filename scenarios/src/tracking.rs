@@ -116,7 +116,11 @@ impl Tracking {
     /// Adds a controller's telemetry at `time_s` with the scripted force on the trunk then.
     pub fn observe(&mut self, time_s: f64, telemetry: &Telemetry, applied: &Vector3<f64>) {
         self.telemetry = true;
-        let nominal = *self.nominal_height.get_or_insert(telemetry.target_height_m);
+        // The first finite target height: a follower in another process reports its gait
+        // state apart from its first telemetry, which leaves the height unknown until then.
+        if self.nominal_height.is_none() && telemetry.target_height_m.is_finite() {
+            self.nominal_height = Some(telemetry.target_height_m);
+        }
         let pushed = self.last_push_s.is_some_and(|p| time_s - p <= PUSH_RECOVERY_S);
         self.controlled_stops += u32::from(telemetry.controlled_stop && !self.stopped);
         self.stopped = telemetry.controlled_stop;
@@ -127,7 +131,10 @@ impl Tracking {
         self.force_xy.add(error.xy().norm());
         self.force_z.add(error.z);
         self.force_m.add(error.xy().dot(&Vector2::new(1.0, 1.0).normalize()));
-        if !pushed {
+        if let Some(nominal) = self.nominal_height
+            && !pushed
+            && telemetry.target_height_m.is_finite()
+        {
             self.height_outside_push.add((telemetry.target_height_m - nominal).abs());
         }
         if telemetry.obstacle_distance_m.is_finite() {
@@ -255,5 +262,29 @@ mod tests {
         tracking.write("", &mut m);
         // 3.0 m/s at 2.5 s is past the push's second; 2.0 m/s along x is not along the push.
         assert_eq!(m.get("max_push_velocity_mps"), Some(Some(1.2)));
+    }
+
+    #[test]
+    fn the_height_adaptation_counts_from_the_first_known_target_height() {
+        let mut tracking = Tracking::new(0.0, 0.0, 0.3);
+        let mut telemetry = Telemetry {
+            base_force: Vector3::zeros(),
+            target_height_m: f64::NAN,
+            gait_period_s: f64::NAN,
+            stability_margin_m: f64::NAN,
+            obstacle_distance_m: f64::INFINITY,
+            velocity: Vector3::zeros(),
+            controlled_stop: false,
+        };
+        // A remote follower's first telemetry, before its gait state: the height is unknown.
+        tracking.observe(0.1, &telemetry, &Vector3::zeros());
+        for (t, height) in [(0.2, 0.30), (0.3, 0.28), (0.4, 0.30)] {
+            telemetry.target_height_m = height;
+            tracking.observe(t, &telemetry, &Vector3::zeros());
+        }
+        let mut m = Metrics::default();
+        tracking.write("", &mut m);
+        let adaptation = m.get("height_adaptation_outside_push_m").flatten().unwrap();
+        assert!((adaptation - 0.02).abs() < 1e-12, "{adaptation}");
     }
 }

@@ -189,9 +189,9 @@ fn rays_hit_a_box_at_its_distance_and_miss_into_the_void() {
     assert!((hits[2] - 0.5).abs() < 1e-6, "the ground: {}", hits[2]);
 }
 
-/// Two PD-standing Go2s 1.2 m apart, the second pulled forward with 40 N after 1 s; returns
-/// the largest rod joint gap and how far the pulled robot moved.
-fn pull_pair(with_rod: bool) -> (f64, f64) {
+/// Two standing Go2s 1.2 m apart, joined by a level 1 m rod of `rod_mass` between the tops of
+/// their trunks when there is one.
+fn pair_world(rod_mass: Option<f64>) -> WorldSpec {
     let mut a = Configuration::level(stand_joints());
     a.position.z = 0.29;
     let mut b = a;
@@ -203,40 +203,48 @@ fn pull_pair(with_rod: bool) -> (f64, f64) {
         initial: b,
         payloads: vec![],
     });
-    if with_rod {
-        spec.rod = Some(tandem_scenarios::sim::RodSpec {
-            robot: 0,
-            mount: Vector3::new(0.1, 0.0, 0.08),
-            direction: Vector3::x(),
-            length: 1.0,
-            radius: 0.015,
-            mass: 1.0,
-            end: tandem_scenarios::sim::RodEnd::Robot {
-                robot: 1,
-                mount: Vector3::new(-0.1, 0.0, 0.08),
-            },
-        });
+    spec.rod = rod_mass.map(|mass| tandem_scenarios::sim::RodSpec {
+        robot: 0,
+        mount: Vector3::new(0.1, 0.0, 0.08),
+        direction: Vector3::x(),
+        length: 1.0,
+        radius: 0.015,
+        mass,
+        end: tandem_scenarios::sim::RodEnd::Robot {
+            robot: 1,
+            mount: Vector3::new(-0.1, 0.0, 0.08),
+        },
+    });
+    spec
+}
+
+/// One step of both robots PD-standing, the second pulled forward with `pull` [N].
+fn pair_step(sim: &mut RapierSim, pull: f64) {
+    let target = stand_joints();
+    for r in 0..2 {
+        let state = sim.robot_state(r);
+        let tau = (target - state.config.joints) * 60.0 - state.velocity.fixed_rows::<12>(6) * 2.0;
+        sim.set_joint_torques(r, &tau);
     }
-    let mut sim = RapierSim::new(&spec).unwrap();
+    if pull != 0.0 {
+        let p = sim.body_pose(BodyRef::Trunk(1)).translation.vector;
+        sim.add_force(BodyRef::Trunk(1), Vector3::new(pull, 0.0, 0.0), p);
+    }
+    sim.step().unwrap();
+}
+
+/// The pair, the second pulled forward with 40 N after 1 s; returns the largest rod joint gap
+/// and how far the pulled robot moved.
+fn pull_pair(with_rod: bool) -> (f64, f64) {
+    let mut sim = RapierSim::new(&pair_world(with_rod.then_some(1.0))).unwrap();
     assert!(
         sim.rod_joint_gaps().iter().all(|g| *g < 1e-9),
         "built closed: {:?}",
         sim.rod_joint_gaps()
     );
-    let target = stand_joints();
     let mut worst: f64 = 0.0;
     for step in 0..3000 {
-        for r in 0..2 {
-            let state = sim.robot_state(r);
-            let tau =
-                (target - state.config.joints) * 60.0 - state.velocity.fixed_rows::<12>(6) * 2.0;
-            sim.set_joint_torques(r, &tau);
-        }
-        if step > 1000 {
-            let p = sim.body_pose(BodyRef::Trunk(1)).translation.vector;
-            sim.add_force(BodyRef::Trunk(1), Vector3::new(40.0, 0.0, 0.0), p);
-        }
-        sim.step().unwrap();
+        pair_step(&mut sim, if step > 1000 { 40.0 } else { 0.0 });
         worst = sim.rod_joint_gaps().into_iter().fold(worst, f64::max);
     }
     (worst, sim.robot_state(1).config.position.x - 1.2)
@@ -280,45 +288,11 @@ fn the_lidar_sees_the_rod_that_collides_with_nothing() {
 /// through the rod as a pull on the mount.
 #[test]
 fn the_rod_mount_force_carries_half_a_level_rods_weight() {
-    let mut a = Configuration::level(stand_joints());
-    a.position.z = 0.29;
-    let mut b = a;
-    b.position.x = 1.2;
-    let mut spec = world(9.81, a);
-    spec.robots.push(RobotSpec {
-        name: "leader".into(),
-        model: Arc::new(RobotModel::go2()),
-        initial: b,
-        payloads: vec![],
-    });
     let mass = 2.0;
-    spec.rod = Some(tandem_scenarios::sim::RodSpec {
-        robot: 0,
-        mount: Vector3::new(0.1, 0.0, 0.08),
-        direction: Vector3::x(),
-        length: 1.0,
-        radius: 0.015,
-        mass,
-        end: tandem_scenarios::sim::RodEnd::Robot {
-            robot: 1,
-            mount: Vector3::new(-0.1, 0.0, 0.08),
-        },
-    });
-    let mut sim = RapierSim::new(&spec).unwrap();
-    let target = stand_joints();
+    let mut sim = RapierSim::new(&pair_world(Some(mass))).unwrap();
     let (mut still, mut pulled) = (Vector3::zeros(), Vector3::zeros());
     for step in 0..4000 {
-        for r in 0..2 {
-            let state = sim.robot_state(r);
-            let tau =
-                (target - state.config.joints) * 60.0 - state.velocity.fixed_rows::<12>(6) * 2.0;
-            sim.set_joint_torques(r, &tau);
-        }
-        if step >= 2000 {
-            let p = sim.body_pose(BodyRef::Trunk(1)).translation.vector;
-            sim.add_force(BodyRef::Trunk(1), Vector3::new(30.0, 0.0, 0.0), p);
-        }
-        sim.step().unwrap();
+        pair_step(&mut sim, if step >= 2000 { 30.0 } else { 0.0 });
         let force = sim.rod_mount_force().unwrap();
         if (1000..2000).contains(&step) {
             still += force / 1000.0;
