@@ -48,6 +48,8 @@
 //!   collides with nothing (contype = conaffinity = 0) but rays see; its ends are tied to trunk
 //!   mount sites by `equality connect` constraints (site form), whose soft `solref` is tightened
 //!   to a time constant of 2·dt (MuJoCo's floor for stability) so the joints do not drift apart.
+//!   The mount force ([`Simulator::rod_mount_force`]) is the mount equality's constraint force
+//!   (`efc_force`) of the step just taken, turned to act on the trunk.
 //! - **State**: q and ν in tandem's convention. MuJoCo's free-joint `qvel` is the body origin's
 //!   linear velocity in the world and the angular velocity in the body frame; the backend rotates
 //!   the first into B. After each `mj_step` it recomputes the kinematics (`mj_kinematics`) so that
@@ -61,7 +63,7 @@
 use crate::sim::{
     BodyRef, FootContacts, RobotState, RodEnd, SimError, Simulator, WorldSpec, yaw_rotation,
 };
-use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase, MjtWarning};
+use mujoco_rs::prelude::{MjData, MjModel, MjtConstraint, MjtObjBase, MjtWarning};
 use nalgebra::{Isometry3, Matrix3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use std::cell::RefCell;
 use std::fmt::Write as _;
@@ -135,6 +137,8 @@ struct RodIds {
     qpos: usize,
     dof: usize,
     half_length: f64,
+    /// The `connect` equality that ties the rod to its mount robot (`rod/joint0`).
+    mount_equality: usize,
     /// (body1, anchor in body1, body2, anchor in body2) per spherical joint.
     joints: Vec<(BodyRef, Vector3<f64>, BodyRef, Vector3<f64>)>,
 }
@@ -152,6 +156,8 @@ pub struct MujocoSim {
     robots: Vec<RobotIds>,
     rod: Option<RodIds>,
     pending_forces: Vec<(BodyRef, Vector3<f64>, Vector3<f64>)>,
+    /// The rod mount's force on the trunk in the last step (see [`Self::mount_force_after_step`]).
+    mount_force: Option<Vector3<f64>>,
     bad_state_warnings: i64,
 }
 
@@ -652,6 +658,7 @@ impl MujocoSim {
             Some(rod) => {
                 let body = id(model, MjtObjBase::mjOBJ_BODY, "rod")?;
                 let free = id(model, MjtObjBase::mjOBJ_JOINT, "rod/free")?;
+                let mount_equality = id(model, MjtObjBase::mjOBJ_EQUALITY, "rod/joint0")?;
                 let half = 0.5 * rod.length;
                 let mut joints = vec![(
                     BodyRef::Trunk(rod.robot),
@@ -672,6 +679,7 @@ impl MujocoSim {
                     qpos: model.jnt_qposadr()[free] as usize,
                     dof: model.jnt_dofadr()[free] as usize,
                     half_length: half,
+                    mount_equality,
                     joints,
                 })
             }
@@ -707,6 +715,7 @@ impl MujocoSim {
             robots: Vec::new(),
             rod: None,
             pending_forces: Vec::new(),
+            mount_force: None,
             bad_state_warnings: 0,
         })
     }
@@ -792,6 +801,39 @@ impl MujocoSim {
                 (rod.qpos, rod.dof)
             }
         }
+    }
+
+    /// The force the rod's mount `connect` equality (id `equality`) exerted on the trunk in the
+    /// step just taken: `None` when the solver had no rows for it. A `connect` has three rows
+    /// whose residual is site1 − site2 in world coordinates (site1 on the rod, site2 the trunk's
+    /// mount site), so its Jacobian is J(site1) − J(site2): the rows' `efc_force` acts on the
+    /// rod with its sign and on the trunk with the opposite one, along the world axes. Sign and
+    /// frame are checked on a level rod between two PD-standing robots (each mount carries half
+    /// its weight downwards, and a pull on the far robot reaches the mount along the pull:
+    /// tests/mujoco_backend.rs).
+    ///
+    /// Call it only right after `mj_step`, which ran the constraint solver for the current rows.
+    // mujoco-rs marks `efc_force` unsafe to read because MuJoCo leaves it uninitialised until
+    // the solver runs; here it just has.
+    #[allow(unsafe_code)]
+    fn mount_force_after_step(
+        data: &MjData<Box<MjModel>>,
+        equality: usize,
+    ) -> Option<Vector3<f64>> {
+        // SAFETY: the caller has just run `mj_step`, whose constraint solver wrote `efc_force`
+        // for all `nefc` rows; nothing has reallocated the constraint arrays since.
+        let forces = unsafe { data.efc_force() };
+        let mut force = Vector3::zeros();
+        let mut rows = 0;
+        for ((kind, id), f) in data.efc_type().iter().zip(data.efc_id()).zip(forces) {
+            if *kind == MjtConstraint::mjCNSTR_EQUALITY && *id as usize == equality {
+                if rows < 3 {
+                    force[rows] = -f;
+                }
+                rows += 1;
+            }
+        }
+        (rows == 3).then_some(force)
     }
 
     /// Whether MuJoCo flagged a bad state (it resets the data when it does).
@@ -973,6 +1015,10 @@ impl Simulator for MujocoSim {
         Some(((pose * Point3::new(0.0, 0.0, -h)).coords, (pose * Point3::new(0.0, 0.0, h)).coords))
     }
 
+    fn rod_mount_force(&self) -> Option<Vector3<f64>> {
+        self.mount_force
+    }
+
     fn step(&mut self) -> Result<(), SimError> {
         let pending = std::mem::take(&mut self.pending_forces);
         let targets: Vec<(usize, Vector3<f64>, Vector3<f64>)> =
@@ -1003,6 +1049,10 @@ impl Simulator for MujocoSim {
             }
         }
         data.step();
+        self.mount_force = self
+            .rod
+            .as_ref()
+            .and_then(|rod| Self::mount_force_after_step(data, rod.mount_equality));
         // mj_step leaves poses at the state it started from: bring them to the new one.
         data.kinematics();
         self.check_state()

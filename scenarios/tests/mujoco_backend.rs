@@ -1,6 +1,6 @@
 //! The MuJoCo backend against closed forms (free fall, pendulums for armature, damping and
-//! friction loss, velocity conventions, a PD stand carrying its weight) and against the rapier
-//! backend on the shipped scenarios.
+//! friction loss, velocity conventions, a PD stand carrying its weight, a level rod's weight on
+//! its mounts) and against the rapier backend on the shipped scenarios.
 #![cfg(feature = "mujoco")]
 
 use nalgebra::{Unit, Vector3};
@@ -293,6 +293,52 @@ fn two_robots_joined_by_a_rod_stay_joined() {
     // The pull reached the follower through the rod: it leans forward on its feet.
     let moved = sim.robot_state(0).config.position.x - settled_x;
     assert!(moved > 0.01, "the follower moved {moved} m");
+}
+
+/// A 2 kg rod hanging level between two standing robots, as in the rapier backend's test: by
+/// symmetry each mount carries half its weight, so the force on the mount robot points down
+/// with half the weight; a pull on the far robot comes through the rod as a pull on the mount.
+#[test]
+fn the_rod_mount_force_carries_half_a_level_rods_weight() {
+    let a = standing();
+    let mut b = a;
+    b.position.x = 1.2;
+    let mut spec = world(9.81, a);
+    spec.robots.push(robot("leader", b));
+    let mass = 2.0;
+    spec.rod = Some(RodSpec {
+        robot: 0,
+        mount: Vector3::new(0.1, 0.0, 0.08),
+        direction: Vector3::x(),
+        length: 1.0,
+        radius: 0.015,
+        mass,
+        end: RodEnd::Robot { robot: 1, mount: Vector3::new(-0.1, 0.0, 0.08) },
+    });
+    let mut sim = MujocoSim::new(&spec).unwrap();
+    let (mut still, mut pulled) = (Vector3::zeros(), Vector3::zeros());
+    for step in 0..4000 {
+        for r in 0..2 {
+            pd_step(&mut sim, r, step, 60.0);
+        }
+        if step >= 2000 {
+            let p = sim.body_pose(BodyRef::Trunk(1)).translation.vector;
+            sim.add_force(BodyRef::Trunk(1), Vector3::new(30.0, 0.0, 0.0), p);
+        }
+        sim.step().unwrap();
+        let force = sim.rod_mount_force().unwrap();
+        if (1000..2000).contains(&step) {
+            still += force / 1000.0;
+        } else if step >= 3000 {
+            pulled += force / 1000.0;
+        }
+    }
+    eprintln!("mount force: still {still:?}, pulled {pulled:?}");
+    let half_weight = 0.5 * mass * 9.81;
+    assert!((still.z + half_weight).abs() < 0.05 * half_weight, "{still}");
+    // Horizontally only what the two PD stances press on each other.
+    assert!(still.xy().norm() < 0.3 * half_weight, "{still}");
+    assert!(pulled.x > 5.0, "the pull reaches the mount: {pulled}");
 }
 
 fn out_dir(name: &str) -> PathBuf {
