@@ -100,10 +100,16 @@ pub enum RecorderError {
 /// An MCAP error with the operating system's error it wraps, if any: the `mcap` crate's own
 /// message for I/O errors does not say which (a full disk, a missing device).
 fn describe(error: &mcap::McapError) -> String {
-    match error {
-        mcap::McapError::Io(io) => format!("{error}: {io}"),
-        other => other.to_string(),
+    // The MCAP library's own words and every cause under them: a failed write surfaces as an
+    // I/O error or, inside a record, as a "parse" error whose cause is the I/O error (the
+    // disk is full, the file too large), and the cause is what a user needs.
+    let mut text = error.to_string();
+    let mut cause = std::error::Error::source(error);
+    while let Some(inner) = cause {
+        text.push_str(&format!(": {inner}"));
+        cause = inner.source();
     }
+    text
 }
 
 /// A typed handle to one recorded topic, from [`McapRecorder::channel`] or
@@ -371,4 +377,22 @@ fn write_message(
     writer.write_to_known_channel(&header, cdr)?;
     topic.messages += 1;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_write_names_its_cause_however_the_mcap_library_wraps_it() {
+        let too_large = || std::io::Error::from_raw_os_error(27); // EFBIG
+        for source in [
+            mcap::McapError::Io(too_large()),
+            mcap::McapError::Parse(binrw::Error::Io(too_large())),
+        ] {
+            let error = RecorderError::Mcap { path: "/tmp/run.mcap".into(), source };
+            let text = error.to_string();
+            assert!(text.contains("File too large") && text.contains("/tmp/run.mcap"), "{text}");
+        }
+    }
 }
