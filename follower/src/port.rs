@@ -112,6 +112,22 @@ pub struct Telemetry {
     pub controlled_stop: bool,
 }
 
+impl Telemetry {
+    /// Nothing known yet (a controller in another process before its first report): no force,
+    /// no target height, period or margin, no obstacle, standing still.
+    pub fn unknown() -> Self {
+        Self {
+            base_force: Vector3::zeros(),
+            target_height_m: f64::NAN,
+            gait_period_s: f64::NAN,
+            stability_margin_m: f64::NAN,
+            obstacle_distance_m: f64::INFINITY,
+            velocity: Vector3::zeros(),
+            controlled_stop: false,
+        }
+    }
+}
+
 /// A controller behind the robot port: reads sensors and the leader, writes joint commands.
 pub trait Controller {
     /// Ticks per second.

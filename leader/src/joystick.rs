@@ -145,30 +145,17 @@ pub struct JoystickSource<J> {
     limits: TeleopLimits,
     /// Stopped by the stop button or a disconnect, until the deadman is seen released.
     latched: bool,
-    last: JoystickState,
 }
 
 impl<J: Joystick> JoystickSource<J> {
     /// A source reading `joystick`, commanding within `limits` (validated).
     pub fn new(joystick: J, limits: TeleopLimits) -> Result<Self, LimitsError> {
         limits.validate()?;
-        Ok(Self { joystick, limits, latched: false, last: JoystickState::DISCONNECTED })
-    }
-
-    /// The last state read.
-    pub fn last_state(&self) -> JoystickState {
-        self.last
-    }
-
-    /// Whether the stop latch is set (a stop press or a disconnect not yet cleared by letting go
-    /// of the deadman).
-    pub fn latched(&self) -> bool {
-        self.latched
+        Ok(Self { joystick, limits, latched: false })
     }
 
     /// The command for `state`, updating the latch.
     fn apply(&mut self, state: JoystickState) -> VelocityCommand {
-        self.last = state;
         if !state.connected || state.stop {
             self.latched = true;
             return VelocityCommand::STOP;

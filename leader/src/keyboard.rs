@@ -206,6 +206,13 @@ impl KeyboardSource {
         let _ = stderr.flush();
         Ok(Self { teleop, _terminal: terminal })
     }
+
+    /// A terminal that cannot be read any more: stop and quit.
+    fn lost(&mut self, err: &std::io::Error) -> VelocityCommand {
+        let _ = write!(std::io::stderr(), "\r\nkeyboard: cannot read the terminal: {err}\r\n");
+        self.teleop.on_key(Key::Quit, f64::NAN);
+        VelocityCommand::STOP
+    }
 }
 
 impl VelocitySource for KeyboardSource {
@@ -234,15 +241,6 @@ impl VelocitySource for KeyboardSource {
 
     fn quit(&self) -> bool {
         self.teleop.quit()
-    }
-}
-
-impl KeyboardSource {
-    /// A terminal that cannot be read any more: stop and quit.
-    fn lost(&mut self, err: &std::io::Error) -> VelocityCommand {
-        let _ = write!(std::io::stderr(), "\r\nkeyboard: cannot read the terminal: {err}\r\n");
-        self.teleop.on_key(Key::Quit, f64::NAN);
-        VelocityCommand::STOP
     }
 }
 

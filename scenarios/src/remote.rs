@@ -90,18 +90,8 @@ impl RemoteFollower {
                 let _ = sender.try_send(command);
             },
         )?;
-        let latest = Arc::new(Mutex::new(Latest {
-            telemetry: Telemetry {
-                base_force: Vector3::zeros(),
-                target_height_m: f64::NAN,
-                gait_period_s: f64::NAN,
-                stability_margin_m: f64::NAN,
-                obstacle_distance_m: f64::INFINITY,
-                velocity: Vector3::zeros(),
-                controlled_stop: false,
-            },
-            received: false,
-        }));
+        let latest =
+            Arc::new(Mutex::new(Latest { telemetry: Telemetry::unknown(), received: false }));
         let subscriptions = vec![
             on_command,
             keep(node, name, Topic::EstimatedWrench, &latest, |t, m: &WrenchStamped| {

@@ -375,6 +375,11 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
     let mut log = McapRecorder::create(&partial)?;
     let dt = world.dt;
     let multi = world.robots.len() > 1;
+    // Per robot, the leader robot its leader process drives (distributed runs only).
+    let drives: Vec<Option<usize>> = match &options.distributed {
+        Some(_) => scenario.robots.iter().map(|r| scenario.driven_leader(&r.name)).collect(),
+        None => vec![None; scenario.robots.len()],
+    };
     let team = match &options.distributed {
         None => None,
         Some(distributed) => {
@@ -387,17 +392,15 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                 .robots
                 .iter()
                 .zip(&scripts)
-                .filter_map(|(r, script)| match &r.controller {
-                    ControllerSpec::Follower { config } => {
-                        let driven = scenario.driven_leader(&r.name);
-                        Some(FollowerProcess {
-                            name: &r.name,
-                            config,
-                            script: driven.map_or(script.as_ref(), |j| scripts[j].as_ref()),
-                            drive: driven.map(|j| scenario.robots[j].name.as_str()),
-                            duration_s: scenario.duration_s,
-                        })
-                    }
+                .zip(&drives)
+                .filter_map(|((r, script), &driven)| match &r.controller {
+                    ControllerSpec::Follower { config } => Some(FollowerProcess {
+                        name: &r.name,
+                        config,
+                        script: driven.map_or(script.as_ref(), |j| scripts[j].as_ref()),
+                        drive: driven.map(|j| scenario.robots[j].name.as_str()),
+                        duration_s: scenario.duration_s,
+                    }),
                     _ => None,
                 })
                 .collect();
@@ -405,11 +408,6 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                 .map_err(|e| RunError::Output(e.to_string()))?;
             Some(team)
         }
-    };
-    // Leader robots driven by a leader process (distributed runs).
-    let driven: Vec<usize> = match &team {
-        Some(_) => scenario.robots.iter().filter_map(|r| scenario.driven_leader(&r.name)).collect(),
-        None => Vec::new(),
     };
     let mut robots = Vec::with_capacity(world.robots.len());
     for (i, spec) in world.robots.iter().enumerate() {
@@ -456,7 +454,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
             readings: JointReadings::default(),
             imu_reading: imu.reading().expect("updated"),
             commands: match &team {
-                Some(team) if driven.contains(&i) => Commands::Driven(
+                Some(team) if drives.contains(&Some(i)) => Commands::Driven(
                     team.vendor_commands(&spec.name)
                         .map_err(|e| RunError::Output(e.to_string()))?,
                 ),

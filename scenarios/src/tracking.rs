@@ -267,15 +267,7 @@ mod tests {
     #[test]
     fn the_height_adaptation_counts_from_the_first_known_target_height() {
         let mut tracking = Tracking::new(0.0, 0.0, 0.3);
-        let mut telemetry = Telemetry {
-            base_force: Vector3::zeros(),
-            target_height_m: f64::NAN,
-            gait_period_s: f64::NAN,
-            stability_margin_m: f64::NAN,
-            obstacle_distance_m: f64::INFINITY,
-            velocity: Vector3::zeros(),
-            controlled_stop: false,
-        };
+        let mut telemetry = Telemetry::unknown();
         // A remote follower's first telemetry, before its gait state: the height is unknown.
         tracking.observe(0.1, &telemetry, &Vector3::zeros());
         for (t, height) in [(0.2, 0.30), (0.3, 0.28), (0.4, 0.30)] {

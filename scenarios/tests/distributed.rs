@@ -39,12 +39,16 @@ fn run_distributed(case: &str, team: &str) -> (Summary, PathBuf) {
     (runner::run(&scenario, &options).unwrap(), out)
 }
 
+/// A process's log in the run's folder (empty when it wrote none).
+fn log(out: &Path, name: &str) -> String {
+    std::fs::read_to_string(out.join(name)).unwrap_or_default()
+}
+
 #[test]
 fn walk_forward_passes_with_the_follower_and_leader_as_processes() {
     let (summary, out) = run_distributed("walk-forward", "distributed-test");
-    let log = |name: &str| std::fs::read_to_string(out.join(name)).unwrap_or_default();
-    let follower_log = log("go2.tandem-follower.log");
-    let leader_log = log("go2.tandem-leader.log");
+    let follower_log = log(&out, "go2.tandem-follower.log");
+    let leader_log = log(&out, "go2.tandem-leader.log");
     assert!(
         summary.passed,
         "{:?}\nfollower: {follower_log}\nleader: {leader_log}",
@@ -78,8 +82,7 @@ fn walk_forward_passes_with_the_follower_and_leader_as_processes() {
 #[test]
 fn the_cbf_box_passes_with_the_lidar_crossing_the_robot_port() {
     let (summary, out) = run_distributed("paper-cbf-box", "distributed-cbf");
-    let follower_log =
-        std::fs::read_to_string(out.join("go2.tandem-follower.log")).unwrap_or_default();
+    let follower_log = log(&out, "go2.tandem-follower.log");
     assert!(summary.passed, "{:?}\n{follower_log}", summary.criteria);
     assert!(!follower_log.contains(" 0 LiDAR clouds"), "{follower_log}");
     let _ = std::fs::remove_dir_all(out);
@@ -90,8 +93,7 @@ fn the_cbf_box_passes_with_the_lidar_crossing_the_robot_port() {
 #[test]
 fn robot_robot_carrying_passes_with_the_follower_as_a_process() {
     let (summary, out) = run_distributed("robot-robot-carry", "distributed-carry");
-    let follower_log =
-        std::fs::read_to_string(out.join("go2.tandem-follower.log")).unwrap_or_default();
+    let follower_log = log(&out, "go2.tandem-follower.log");
     assert!(summary.passed, "{:?}\n{follower_log}", summary.criteria);
     let _ = std::fs::remove_dir_all(out);
 }

@@ -253,8 +253,9 @@ fn rays_hit_a_box_and_the_ground_and_miss_into_the_void() {
     assert!(hits[0].is_infinite(), "beyond the range: {}", hits[0]);
 }
 
-#[test]
-fn two_robots_joined_by_a_rod_stay_joined() {
+/// Two standing Go2s 1.2 m apart, joined by a level 1 m rod of `mass` between the tops of
+/// their trunks.
+fn rod_pair(mass: f64) -> MujocoSim {
     let a = standing();
     let mut b = a;
     b.position.x = 1.2;
@@ -266,10 +267,15 @@ fn two_robots_joined_by_a_rod_stay_joined() {
         direction: Vector3::x(),
         length: 1.0,
         radius: 0.015,
-        mass: 1.0,
+        mass,
         end: RodEnd::Robot { robot: 1, mount: Vector3::new(-0.1, 0.0, 0.08) },
     });
-    let mut sim = MujocoSim::new(&spec).unwrap();
+    MujocoSim::new(&spec).unwrap()
+}
+
+#[test]
+fn two_robots_joined_by_a_rod_stay_joined() {
+    let mut sim = rod_pair(1.0);
     let gaps = sim.rod_joint_gaps();
     assert!(gaps.len() == 2 && gaps.iter().all(|g| *g < 1e-9), "built closed: {gaps:?}");
     let mut worst: f64 = 0.0;
@@ -300,22 +306,8 @@ fn two_robots_joined_by_a_rod_stay_joined() {
 /// with half the weight; a pull on the far robot comes through the rod as a pull on the mount.
 #[test]
 fn the_rod_mount_force_carries_half_a_level_rods_weight() {
-    let a = standing();
-    let mut b = a;
-    b.position.x = 1.2;
-    let mut spec = world(9.81, a);
-    spec.robots.push(robot("leader", b));
     let mass = 2.0;
-    spec.rod = Some(RodSpec {
-        robot: 0,
-        mount: Vector3::new(0.1, 0.0, 0.08),
-        direction: Vector3::x(),
-        length: 1.0,
-        radius: 0.015,
-        mass,
-        end: RodEnd::Robot { robot: 1, mount: Vector3::new(-0.1, 0.0, 0.08) },
-    });
-    let mut sim = MujocoSim::new(&spec).unwrap();
+    let mut sim = rod_pair(mass);
     let (mut still, mut pulled) = (Vector3::zeros(), Vector3::zeros());
     for step in 0..4000 {
         for r in 0..2 {
