@@ -80,8 +80,8 @@ fn run(args: &RunArgs) -> ExitCode {
         Ok(report) => {
             eprintln!(
                 "tandem-follower: stopped at {:.3} s after {} ticks ({} fallbacks); leader: {} \
-                 commands taken, {} stale, {} out of order, {} heartbeats ({} missed); {} malformed; \
-                 {} LiDAR clouds",
+                 commands taken, {} stale, {} out of order, {} heartbeats ({} missed); {} rejected \
+                 from other peers; {} malformed; {} LiDAR clouds",
                 report.time_s,
                 report.ticks,
                 report.fallbacks,
@@ -90,6 +90,7 @@ fn run(args: &RunArgs) -> ExitCode {
                 report.link.commands_out_of_order,
                 report.link.heartbeats_received,
                 report.link.heartbeats_missed,
+                report.rejected,
                 report.malformed,
                 report.clouds
             );

@@ -13,6 +13,9 @@
 //! - Telemetry (status, estimated wrench, base twist, gait and CBF state) leaves the control
 //!   thread as a plain snapshot through a bounded queue (full: dropped and counted) to a
 //!   telemetry thread, which publishes it and records it, with every command taken, to MCAP.
+//!   The telemetry thread also reads, once a second, how many commands Zenoh's access control
+//!   rejected (a peer with a valid certificate of another name): a local query, kept off the
+//!   control thread.
 //! - On shutdown (the flag, e.g. from SIGINT) the robot is sent a damping command, the safe
 //!   state a Go2 keeps until it is commanded again.
 //! - The tick itself allocates nothing (`scenarios/tests/follower.rs` proves it); around it,
@@ -40,7 +43,9 @@ use tandem_shared::msg::tandem_msgs::{self, CbfState, GaitState, Heartbeat};
 use tandem_shared::recorder::{
     Channel, RecorderError, RecorderHandle, RecorderOptions, RecorderThread,
 };
-use tandem_shared::transport::{Node, Publisher, Subscription, TransportConfig, TransportError};
+use tandem_shared::transport::{
+    Node, Publisher, RejectedCommands, Subscription, TransportConfig, TransportError,
+};
 
 /// Why the follower process stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -83,6 +88,8 @@ pub struct RunReport {
     pub link: LinkCounts,
     /// Payloads that did not decode.
     pub malformed: u64,
+    /// Commands from a peer that may not command this follower, rejected by access control.
+    pub rejected: u64,
     /// Telemetry snapshots dropped because the telemetry thread was behind.
     pub telemetry_dropped: u64,
     /// LiDAR clouds handed to the CBF.
@@ -174,6 +181,9 @@ struct Snapshot {
 /// Telemetry snapshots waiting for the telemetry thread.
 const TELEMETRY_QUEUE: usize = 64;
 
+/// How often the telemetry thread asks Zenoh for the count of rejected commands.
+const REJECTED_EVERY: Duration = Duration::from_secs(1);
+
 /// The telemetry side: publishers and the recording, on their own thread.
 struct TelemetrySink {
     status: Publisher<tandem_msgs::FollowerStatus>,
@@ -182,6 +192,10 @@ struct TelemetrySink {
     gait: Publisher<GaitState>,
     cbf: Publisher<CbfState>,
     recorder: Option<Recording>,
+    rejected: RejectedCommands,
+    /// The last count read, and when it was asked for.
+    rejected_count: u64,
+    rejected_read_at: Option<Instant>,
 }
 
 /// The run's MCAP file, written on the recorder's own thread and flushed every second, so that
@@ -222,12 +236,22 @@ impl TelemetrySink {
             gait: node.publisher(robot, Topic::GaitState)?,
             cbf: node.publisher(robot, Topic::CbfState)?,
             recorder,
+            rejected: node.rejected_commands(),
+            rejected_count: 0,
+            rejected_read_at: None,
         })
     }
 
     /// Publishes and records one snapshot. Neither a network error (the link may come back)
     /// nor a full recorder queue (counted in the recording's summary) stops the run.
     fn publish(&mut self, s: &Snapshot) {
+        if self.rejected_read_at.is_none_or(|at| at.elapsed() >= REJECTED_EVERY) {
+            self.rejected_read_at = Some(Instant::now());
+            // A failed read keeps the last count; the next one will tell.
+            if let Ok(count) = self.rejected.count() {
+                self.rejected_count = count;
+            }
+        }
         let header = |frame: &str| Header::new(Time::from_seconds(s.time_s), frame);
         let status = tandem_msgs::FollowerStatus {
             header: header(""),
@@ -240,6 +264,7 @@ impl TelemetrySink {
             commands_accepted: s.link.commands_accepted,
             commands_stale: s.link.commands_stale,
             commands_out_of_order: s.link.commands_out_of_order,
+            commands_rejected: self.rejected_count,
             messages_malformed: s.malformed,
             ticks: s.status.ticks,
             ticks_over_budget: s.ticks_over_budget,
@@ -344,6 +369,7 @@ pub fn run(
         fallbacks: 0,
         link: LinkCounts::default(),
         malformed: 0,
+        rejected: 0,
         telemetry_dropped: 0,
         clouds: 0,
         time_s: 0.0,
@@ -417,6 +443,7 @@ pub fn run(
     report.fallbacks = status.fallbacks;
     report.link = leader.health().0;
     report.malformed = node.malformed();
+    report.rejected = node.rejected_commands().count().unwrap_or(0);
     match recorded {
         Ok(result) => result?,
         Err(_) => {

@@ -10,7 +10,9 @@
 //!   unless every endpoint is on loopback. A follower can admit `put`s on its command keys only
 //!   from the certificate of its paired leader ([`TransportConfig::commander`]), through
 //!   Zenoh's access control, which judges the directly connected peer by its certificate's
-//!   common name.
+//!   common name. Zenoh counts what its access control drops (its `stats` feature); a follower
+//!   reads the count of rejected commands from its own admin space ([`RejectedCommands`]),
+//!   which is open to that node alone: every peer's queries on `@/**` are denied.
 //! - Payloads are CDR ([`crate::msg::Message`]). A subscriber decodes each sample and counts
 //!   every payload that does not decode or exceeds its size limit ([`Node::malformed`]); such a
 //!   payload never reaches the callback.
@@ -186,15 +188,20 @@ impl TransportConfig {
                 .map(|topic| keys.key(robot, topic))
                 .collect::<Result<_, _>>()?;
             set("access_control", access_control(&command_keys, name))?;
+            // The admin space holds Zenoh's counters, among them the rejected commands.
+            set("adminspace/enabled", "true".into())?;
+            set("adminspace/permissions/read", "true".into())?;
+            set("adminspace/permissions/write", "false".into())?;
         }
         Ok(config)
     }
 }
 
 /// Zenoh access control that admits `put`s on `command_keys` only from the peer whose
-/// certificate is named `commander`, and allows everything else: all other traffic in both
-/// directions, and the commander's own declarations. The rules are Zenoh's: a `deny` rule for
-/// a subject that matches every peer, overridden by an `allow` for the commander's name.
+/// certificate is named `commander`, refuses every peer's queries on the admin space, and allows
+/// everything else: all other traffic in both directions, and the commander's own declarations.
+/// The rules are Zenoh's: a `deny` rule for a subject that matches every peer, overridden by an
+/// `allow` for the commander's name.
 fn access_control(command_keys: &[String], commander: &str) -> String {
     let keys = json_list(command_keys);
     let commander = json_string(commander);
@@ -205,17 +212,66 @@ fn access_control(command_keys: &[String], commander: &str) -> String {
   rules: [
     {{ id: "commands_in", messages: ["put", "delete"], flows: ["ingress"], permission: "deny", key_exprs: {keys} }},
     {{ id: "commands_from_leader", messages: ["put", "delete"], flows: ["ingress"], permission: "allow", key_exprs: {keys} }},
+    {{ id: "admin_space", messages: ["query"], flows: ["ingress"], permission: "deny", key_exprs: ["@/**"] }},
   ],
   subjects: [
     {{ id: "anyone" }},
     {{ id: "leader", cert_common_names: [{commander}] }},
   ],
   policies: [
-    {{ rules: ["commands_in"], subjects: ["anyone"] }},
-    {{ rules: ["commands_from_leader"], subjects: ["leader"] }},
+    {{ rules: ["commands_in", "admin_space"], subjects: ["anyone"] }},
+    {{ rules: ["commands_from_leader", "admin_space"], subjects: ["leader"] }},
   ],
 }}"#
     )
+}
+
+/// The `put`s Zenoh's access control dropped on ingress, from its OpenMetrics text: the sum of
+/// the `count` lines of the received-and-dropped payload histogram with reason `access-control`.
+fn rejected_puts(metrics: &str) -> u64 {
+    metrics
+        .lines()
+        .filter_map(|line| {
+            let (name, rest) = line.split_once('{')?;
+            let (labels, value) = rest.rsplit_once('}')?;
+            let counted = name == "zenoh_rx_network_message_dropped_payload_bytes_count"
+                && labels.contains(r#"reason="access-control""#)
+                && labels.contains(r#"message="put""#);
+            counted.then(|| value.trim().parse::<f64>().ok()).flatten()
+        })
+        .map(|count| count as u64)
+        .sum()
+}
+
+/// Commands (`put`s on the command keys) that the access control of
+/// [`TransportConfig::commander`] rejected since the node opened, from any peer. Zenoh drops them
+/// before any subscriber sees them, and counts them; [`RejectedCommands::count`] asks the node's
+/// admin space for that count.
+#[derive(Clone)]
+pub struct RejectedCommands {
+    /// The node's session; `None` without access control.
+    session: Option<zenoh::Session>,
+}
+
+impl RejectedCommands {
+    /// The count so far: a local query that formats all of Zenoh's counters, so call it at most
+    /// every second or so, and off the control thread. Always 0 without access control.
+    pub fn count(&self) -> Result<u64, TransportError> {
+        let Some(session) = &self.session else { return Ok(0) };
+        let selector = format!(
+            "@/{}/peer/metrics?compression=false;descriptors=false;per_transport=false;per_link=false;per_key=false;disconnected=true",
+            session.zid()
+        );
+        let replies = session
+            .get(selector)
+            .timeout(std::time::Duration::from_secs(1))
+            .wait()
+            .map_err(zenoh_error)?;
+        let reply = replies.recv().map_err(|e| zenoh_error(format!("admin space: {e}")))?;
+        let sample = reply.result().map_err(|e| zenoh_error(format!("admin space: {e:?}")))?;
+        let text = sample.payload().try_to_string().map_err(zenoh_error)?;
+        Ok(rejected_puts(&text))
+    }
 }
 
 /// A Zenoh session for one team, with the counters its subscribers keep.
@@ -223,6 +279,8 @@ pub struct Node {
     session: zenoh::Session,
     keys: TeamKeys,
     malformed: Arc<AtomicU64>,
+    /// Whether access control guards the command keys (and so counts what it refuses).
+    access_control: bool,
 }
 
 impl Node {
@@ -230,7 +288,12 @@ impl Node {
     pub fn open(config: &TransportConfig) -> Result<Self, TransportError> {
         let keys = TeamKeys::new(&config.team)?;
         let session = zenoh::open(config.zenoh_config()?).wait().map_err(zenoh_error)?;
-        Ok(Self { session, keys, malformed: Arc::new(AtomicU64::new(0)) })
+        Ok(Self {
+            session,
+            keys,
+            malformed: Arc::new(AtomicU64::new(0)),
+            access_control: config.commander.is_some(),
+        })
     }
 
     /// The team's keys.
@@ -241,6 +304,12 @@ impl Node {
     /// Payloads that did not decode or were too large, over all subscribers of this node.
     pub fn malformed(&self) -> u64 {
         self.malformed.load(Ordering::Relaxed)
+    }
+
+    /// The count of commands this node's access control rejected ([`RejectedCommands`]), as a
+    /// handle another thread can read it through.
+    pub fn rejected_commands(&self) -> RejectedCommands {
+        RejectedCommands { session: self.access_control.then(|| self.session.clone()) }
     }
 
     /// The number of peers this node is connected to.

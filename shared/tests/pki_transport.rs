@@ -117,6 +117,7 @@ fn the_paired_leaders_commands_arrive_over_mutual_tls() {
     assert_eq!(until_received(&commands.heartbeats, || heartbeats.put(&heartbeat(5)).unwrap()), 5);
     assert_eq!(until_received(&commands.cmd_vel, || twists.put(&cmd_vel(0.25)).unwrap()), 0.25);
     assert_eq!(follower.malformed(), 0);
+    assert_eq!(follower.rejected_commands().count().unwrap(), 0);
     leader.close().unwrap();
     follower.close().unwrap();
     let _ = std::fs::remove_dir_all(&dir);
@@ -146,7 +147,9 @@ fn a_valid_certificate_of_another_name_cannot_command() {
     // are sent in the same bursts, before the status, so by the time a status has arrived the
     // commands sent with it have had every chance to.
     let sent = FollowerStatus::default();
+    let mut bursts = 50;
     let received = until_received(&statuses, || {
+        bursts += 1;
         heartbeats.put(&heartbeat(1)).unwrap();
         twists.put(&cmd_vel(1.0)).unwrap();
         status.put(&sent).unwrap();
@@ -163,12 +166,20 @@ fn a_valid_certificate_of_another_name_cannot_command() {
     until_received(&statuses, || status.put(&sent).unwrap());
 
     // Zenoh's access control drops the commands on ingress, before any application code: the
-    // follower's subscribers never see them, nor does its malformed counter, so the application
-    // cannot count refused commands itself; all it can observe is that none arrived.
+    // follower's subscribers never see them, nor does its malformed counter. Zenoh counts them,
+    // and the follower reads that count: at least the commands of the 50 bursts and the one that
+    // brought the first status (the earlier bursts may have gone before the intruder knew of the
+    // follower's subscriptions, and so were never sent), at most two per burst.
     assert_eq!(commands.heartbeats.try_recv(), Err(mpsc::TryRecvError::Empty));
     assert_eq!(commands.cmd_vel.try_recv(), Err(mpsc::TryRecvError::Empty));
     assert_eq!(follower.malformed(), 0);
+    let rejected = follower.rejected_commands();
+    let count = rejected.count().unwrap();
+    assert!((2 * 51..=2 * bursts).contains(&count), "{count} rejected of {bursts} bursts");
+    // The count survives the intruder's going: it counts since the node opened.
     intruder.close().unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(rejected.count().unwrap(), count);
     follower.close().unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -268,5 +279,43 @@ fn issued_certificates_name_the_node_and_its_hosts() {
     let again = pki::issue(&dir, "f", &[]).unwrap();
     assert_eq!(again, files);
     assert_ne!(std::fs::read_to_string(&files.private_key).unwrap(), key);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn no_peer_can_read_the_followers_admin_space() {
+    use zenoh::Wait;
+    let dir = temp_dir("admin");
+    pki::init(&dir, "test").unwrap();
+    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    let follower = follower(&endpoint, pki::issue(&dir, "f", &[]).unwrap());
+    // Even the paired leader: the admin space holds the follower's counters and declarations,
+    // which are its own business.
+    let config = TransportConfig {
+        team: "test".into(),
+        listen: vec![],
+        connect: vec![endpoint],
+        tls: Some(pki::issue(&dir, "leader", &[]).unwrap()),
+        commander: None,
+    };
+    let leader = zenoh::open(config.zenoh_config().unwrap()).wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while follower.peer_count() == 0 {
+        assert!(Instant::now() < deadline, "the peers never connected");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // The follower's own reading works, so the admin space is there to be refused.
+    assert_eq!(follower.rejected_commands().count().unwrap(), 0);
+    let replies = leader.get("@/**").timeout(Duration::from_millis(1500)).wait().unwrap();
+    // The leader's session answers for itself; anything else came from the follower.
+    let own = format!("@/{}/", leader.zid());
+    let answered: Vec<String> = replies
+        .iter()
+        .filter_map(|r| r.result().ok().map(|s| s.key_expr().to_string()))
+        .filter(|key| !key.starts_with(&own))
+        .collect();
+    assert!(answered.is_empty(), "the follower's admin space answered: {answered:?}");
+    leader.close().wait().unwrap();
+    follower.close().unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }

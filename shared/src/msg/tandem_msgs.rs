@@ -222,6 +222,9 @@ pub struct FollowerStatus {
     pub commands_stale: u64,
     /// Commands dropped as older than one already taken.
     pub commands_out_of_order: u64,
+    /// Commands from a peer that may not command this follower (another certificate name),
+    /// rejected by the access control; 0 without access control (plain TCP on loopback).
+    pub commands_rejected: u64,
     /// Payloads that did not decode (malformed, truncated, oversized) on any key.
     pub messages_malformed: u64,
     /// Control ticks run.
@@ -272,6 +275,9 @@ uint64 commands_accepted
 # Commands dropped as older than the command timeout, or than one already taken.
 uint64 commands_stale
 uint64 commands_out_of_order
+# Commands from a peer that may not command this follower (another certificate's name), rejected
+# by its access control; 0 without access control.
+uint64 commands_rejected
 # Payloads that did not decode (malformed, truncated, oversized), on any key.
 uint64 messages_malformed
 uint64 ticks
@@ -294,6 +300,7 @@ float64 tick_max_s
             self.commands_accepted,
             self.commands_stale,
             self.commands_out_of_order,
+            self.commands_rejected,
             self.messages_malformed,
             self.ticks,
             self.ticks_over_budget,
@@ -316,6 +323,7 @@ float64 tick_max_s
             commands_accepted: r.read()?,
             commands_stale: r.read()?,
             commands_out_of_order: r.read()?,
+            commands_rejected: r.read()?,
             messages_malformed: r.read()?,
             ticks: r.read()?,
             ticks_over_budget: r.read()?,

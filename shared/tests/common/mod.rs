@@ -174,6 +174,7 @@ pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
             commands_accepted: 3,
             commands_stale: 4,
             commands_out_of_order: 5,
+            commands_rejected: 9,
             messages_malformed: 6,
             ticks: 7,
             ticks_over_budget: 8,
