@@ -18,9 +18,11 @@
 //! - p50 and p99 over 10,000 commands paced at 500 Hz (one every 2 ms, one in flight), which
 //!   lets Zenoh's threads go idle between commands as they do in a real run; printed to stderr.
 //!
-//! The reference is the same command encoded, sent as bytes through a `sync_channel` to another
-//! thread that decodes it: the cost of encoding, decoding and one thread hand-off without the
-//! network, to read the Zenoh figures against on a loaded machine.
+//! Two references, measured the same ways in the same run, to read the Zenoh figures against:
+//! - the same command encoded, sent as bytes through a `sync_channel` to another thread that
+//!   decodes it: encoding, decoding and one thread hand-off, without the network;
+//! - the same bytes, length-prefixed, over a plain TCP connection on loopback to a thread
+//!   blocked in `read`: what any transport over TCP pays at least.
 
 #![allow(missing_docs)]
 
@@ -181,6 +183,70 @@ impl OneWay for ThreadLink {
     }
 }
 
+/// The second reference: the encoded command, length-prefixed, over a plain TCP connection on
+/// loopback (`TCP_NODELAY`) to a thread blocked in `read`, which decodes it. What any transport
+/// over TCP pays at least: the kernel's loopback and one wake-up of the receiving thread.
+struct TcpLink {
+    epoch: Instant,
+    writer: CdrWriter,
+    frame: Vec<u8>,
+    stream: std::net::TcpStream,
+    arrivals: Receiver<Arrival>,
+}
+
+impl TcpLink {
+    fn open() -> Self {
+        use std::io::Read;
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+        let address = listener.local_addr().expect("address");
+        let (arrived, arrivals) = sync_channel::<Arrival>(64);
+        std::thread::Builder::new()
+            .name("tcp-follower".into())
+            .spawn(move || {
+                let Ok((mut stream, _)) = listener.accept() else { return };
+                let mut length = [0u8; 4];
+                let mut payload = vec![0u8; 1024];
+                // Ends when the bench closes its end.
+                while stream.read_exact(&mut length).is_ok() {
+                    let n = u32::from_le_bytes(length) as usize;
+                    if n > payload.len() || stream.read_exact(&mut payload[..n]).is_err() {
+                        return;
+                    }
+                    if let Ok(command) = TwistStamped::from_cdr(&payload[..n]) {
+                        let at = Instant::now();
+                        let _ = arrived.try_send((command.header.stamp, at));
+                    }
+                }
+            })
+            .expect("spawn the tcp follower");
+        let stream = std::net::TcpStream::connect(address).expect("connect");
+        stream.set_nodelay(true).expect("nodelay");
+        Self {
+            epoch: Instant::now(),
+            writer: CdrWriter::new(),
+            frame: Vec::new(),
+            stream,
+            arrivals,
+        }
+    }
+}
+
+impl OneWay for TcpLink {
+    fn one_way(&mut self, command: &mut TwistStamped) -> Option<Duration> {
+        use std::io::Write;
+        let start = Instant::now();
+        command.header.stamp = stamp(self.epoch, start);
+        self.writer.clear();
+        command.write(&mut self.writer);
+        let bytes = self.writer.as_bytes();
+        self.frame.clear();
+        self.frame.extend_from_slice(&(bytes.len() as u32).to_le_bytes());
+        self.frame.extend_from_slice(bytes);
+        self.stream.write_all(&self.frame).expect("tcp follower");
+        wait_for(&self.arrivals, command, start)
+    }
+}
+
 fn command() -> TwistStamped {
     TwistStamped {
         header: Header::new(Time::default(), "base"),
@@ -243,6 +309,7 @@ fn paced(name: &str, link: &mut impl OneWay) -> (Duration, Duration) {
 fn latency(c: &mut Criterion) {
     let mut zenoh = ZenohLink::open();
     let mut reference = ThreadLink::open();
+    let mut tcp = TcpLink::open();
     let mut lost = 0;
     let mut group = c.benchmark_group("leader to follower, TwistStamped one way");
     group.bench_function("zenoh, tcp on loopback", |b| {
@@ -250,6 +317,9 @@ fn latency(c: &mut Criterion) {
     });
     group.bench_function("sync_channel between threads (reference)", |b| {
         b.iter_custom(|iters| back_to_back(&mut reference, iters, &mut lost))
+    });
+    group.bench_function("plain tcp on loopback (reference)", |b| {
+        b.iter_custom(|iters| back_to_back(&mut tcp, iters, &mut lost))
     });
     group.finish();
     if lost > 0 {
@@ -261,10 +331,14 @@ fn latency(c: &mut Criterion) {
     if std::env::args().any(|arg| arg == "--bench") {
         let (zenoh_p50, zenoh_p99) = paced("zenoh, tcp on loopback", &mut zenoh);
         let (reference_p50, reference_p99) = paced("sync_channel (reference)", &mut reference);
+        let (tcp_p50, tcp_p99) = paced("plain tcp (reference)", &mut tcp);
+        let ratio = |a: Duration, b: Duration| a.as_secs_f64() / b.as_secs_f64();
         eprintln!(
-            "zenoh / reference: p50 {:.1}x, p99 {:.1}x",
-            zenoh_p50.as_secs_f64() / reference_p50.as_secs_f64(),
-            zenoh_p99.as_secs_f64() / reference_p99.as_secs_f64(),
+            "zenoh / sync_channel: p50 {:.1}x, p99 {:.1}x; zenoh / plain tcp: p50 {:.1}x, p99 {:.1}x",
+            ratio(zenoh_p50, reference_p50),
+            ratio(zenoh_p99, reference_p99),
+            ratio(zenoh_p50, tcp_p50),
+            ratio(zenoh_p99, tcp_p99),
         );
     }
     assert_eq!(zenoh.follower.malformed() + zenoh.leader.malformed(), 0, "a payload was refused");

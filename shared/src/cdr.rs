@@ -101,6 +101,28 @@ mod sealed {
         fn encode(self, out: &mut Vec<u8>);
         /// Decodes exactly `SIZE` little-endian bytes; `None` if they are not a valid value.
         fn decode(bytes: &[u8]) -> Option<Self>;
+        /// Appends every value's bytes. Bytes override it with one copy (a point cloud's data).
+        fn encode_all(values: &[Self], out: &mut Vec<u8>)
+        where
+            Self: Copy,
+        {
+            for &value in values {
+                value.encode(out);
+            }
+        }
+        /// Decodes consecutive values from `bytes` (a whole number of them), which start at
+        /// `offset` in the message; the offset of the first invalid one on error. Bytes override
+        /// it with one copy.
+        fn decode_all(bytes: &[u8], offset: usize) -> Result<Vec<Self>, super::CdrError>
+        where
+            Self: super::Primitive,
+        {
+            bytes
+                .chunks_exact(Self::SIZE)
+                .enumerate()
+                .map(|(i, chunk)| super::decode_at(chunk, offset + i * Self::SIZE))
+                .collect()
+        }
     }
 }
 
@@ -126,7 +148,28 @@ macro_rules! numeric_primitive {
         }
     )*};
 }
-numeric_primitive!(u8, i8, u16, i16, u32, i32, u64, i64, f32, f64);
+numeric_primitive!(i8, u16, i16, u32, i32, u64, i64, f32, f64);
+
+impl sealed::Sealed for u8 {
+    fn encode(self, out: &mut Vec<u8>) {
+        out.push(self);
+    }
+    fn decode(bytes: &[u8]) -> Option<Self> {
+        match bytes {
+            [byte] => Some(*byte),
+            _ => None,
+        }
+    }
+    fn encode_all(values: &[Self], out: &mut Vec<u8>) {
+        out.extend_from_slice(values);
+    }
+    fn decode_all(bytes: &[u8], _offset: usize) -> Result<Vec<Self>, CdrError> {
+        Ok(bytes.to_vec())
+    }
+}
+impl Primitive for u8 {
+    const SIZE: usize = 1;
+}
 
 impl sealed::Sealed for bool {
     fn encode(self, out: &mut Vec<u8>) {
@@ -226,9 +269,7 @@ impl CdrWriter {
         // Elements are as large as their alignment, so only the first needs padding.
         self.align(T::SIZE);
         self.buf.reserve(values.len() * T::SIZE);
-        for &value in values {
-            value.encode(&mut self.buf);
-        }
+        T::encode_all(values, &mut self.buf);
     }
 
     /// Writes a sequence of primitives (`T[]`): the count, then the elements.
@@ -354,11 +395,7 @@ impl<'a> CdrReader<'a> {
         }
         // `read_len` bounded `len * SIZE` by the remaining bytes, so this cannot overflow.
         let (bytes, offset) = self.take(T::SIZE, len * T::SIZE)?;
-        bytes
-            .chunks_exact(T::SIZE)
-            .enumerate()
-            .map(|(i, chunk)| decode_at(chunk, offset + i * T::SIZE))
-            .collect()
+        T::decode_all(bytes, offset)
     }
 
     /// Reads a sequence's element count and checks that `count × min_element_size` bytes remain,
@@ -426,6 +463,26 @@ fn decode_at<T: Primitive>(bytes: &[u8], offset: usize) -> Result<T, CdrError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn byte_sequences_copied_in_one_block_match_the_per_element_path() {
+        // i8 takes the per-element path; u8 overrides it with one copy. Same bits, same bytes.
+        let bytes: Vec<u8> = (0..=255).chain([7, 0, 255]).collect();
+        let signed: Vec<i8> = bytes.iter().map(|&b| b as i8).collect();
+        let mut w = CdrWriter::new();
+        w.write(1u16); // misalign: the count must still be padded to 4
+        w.write_sequence(&bytes);
+        let mut v = CdrWriter::new();
+        v.write(1u16);
+        v.write_sequence(&signed);
+        assert_eq!(w.as_bytes(), v.as_bytes());
+        let mut r = CdrReader::new(w.as_bytes()).unwrap();
+        assert_eq!(r.read::<u16>(), Ok(1));
+        assert_eq!(r.read_sequence::<u8>().unwrap(), bytes);
+        let mut r = CdrReader::new(v.as_bytes()).unwrap();
+        assert_eq!(r.read::<u16>(), Ok(1));
+        assert_eq!(r.read_sequence::<i8>().unwrap(), signed);
+    }
 
     #[test]
     fn primitives_align_to_their_size_after_the_header() {
