@@ -156,7 +156,8 @@ impl LeaderLink {
     }
 }
 
-/// The one-line live status: the follower's force estimate, velocity, link latency and loss.
+/// The one-line live status: the follower's force estimate, velocity, link latency and loss, its
+/// mode, and commands it rejected from other peers, if any.
 pub fn status_line(time_s: f64, command: VelocityCommand, view: &FollowerView) -> String {
     let force =
         view.force.map_or("F̂ –".to_string(), |f| format!("F̂ ({:+5.1}, {:+5.1}) N", f.x, f.y));
@@ -165,17 +166,23 @@ pub fn status_line(time_s: f64, command: VelocityCommand, view: &FollowerView) -
     let latency = view
         .round_trip_s
         .map_or("latency –".to_string(), |r| format!("latency {:.2} ms", r * 500.0));
-    let (mode, loss) = view.status.as_ref().map_or(("no status", 0.0), |s| {
+    let (mode, loss, rejected) = view.status.as_ref().map_or(("no status", 0.0, 0), |s| {
         let mode = match s.mode {
             FollowerStatus::MODE_FOLLOWING => "following",
             FollowerStatus::MODE_LEADER_LOST => "leader lost",
             FollowerStatus::MODE_STOPPING => "stopping",
             _ => "damping",
         };
-        (mode, s.link_loss)
+        (mode, s.link_loss, s.commands_rejected)
     });
+    // Only when it happens: another peer is trying to command this follower.
+    let rejected = if rejected > 0 {
+        format!(" | {rejected} commands from others rejected")
+    } else {
+        String::new()
+    };
     format!(
-        "t {time_s:7.2} s | cmd ({:+.2}, {:+.2}, {:+.2}) | {force} | {velocity} | {latency} | loss {:.1} % | {mode}",
+        "t {time_s:7.2} s | cmd ({:+.2}, {:+.2}, {:+.2}) | {force} | {velocity} | {latency} | loss {:.1} % | {mode}{rejected}",
         command.vx,
         command.vy,
         command.yaw_rate,
@@ -195,10 +202,12 @@ mod tests {
             &FollowerView::default(),
         );
         assert!(line.contains("F̂ –") && line.contains("no status"), "{line}");
+        assert!(!line.contains("rejected"), "{line}");
         let view = FollowerView {
             status: Some(FollowerStatus {
                 mode: FollowerStatus::MODE_LEADER_LOST,
                 link_loss: 0.25,
+                commands_rejected: 7,
                 ..Default::default()
             }),
             force: Some(Vector3 { x: 12.0, y: -3.0, z: 0.0 }),
@@ -213,6 +222,7 @@ mod tests {
             "latency 0.20 ms",
             "loss 25.0 %",
             "leader lost",
+            "7 commands from others rejected",
         ] {
             assert!(line.contains(part), "{part} in {line}");
         }
