@@ -18,6 +18,12 @@
 //! - p50 and p99 over 10,000 commands paced at 500 Hz (one every 2 ms, one in flight), which
 //!   lets Zenoh's threads go idle between commands as they do in a real run; printed to stderr.
 //!
+//! And the paced measurement once more with the follower in its own process (this executable,
+//! run again with `TANDEM_LATENCY_FOLLOWER` set), as the real programs run: each process has its
+//! own Zenoh runtime, so nothing is shared between the two ends but the kernel. The leader stamps
+//! each command with the wall clock, which both processes read, and the follower reports the
+//! percentiles when the leader closes its stdin.
+//!
 //! Two references, measured the same ways in the same run, to read the Zenoh figures against:
 //! - the same command encoded, sent as bytes through a `sync_channel` to another thread that
 //!   decodes it: encoding, decoding and one thread hand-off, without the network;
@@ -30,7 +36,7 @@
 #[path = "../tests/common/loopback.rs"]
 mod loopback;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::time::{Duration, Instant};
 use tandem_shared::cdr::CdrWriter;
@@ -91,23 +97,27 @@ struct ZenohLink {
     leader: Node,
 }
 
+/// The bench's nodes: plain TCP on loopback, listening (the follower) or dialling (the leader).
+fn config(listen: Vec<String>, connect: Vec<String>) -> TransportConfig {
+    TransportConfig { team: "bench".into(), listen, connect, tls: None, commander: None }
+}
+
+fn wait_connected(node: &Node) {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while node.peer_count() == 0 {
+        assert!(Instant::now() < deadline, "the peers never connected");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 impl ZenohLink {
     fn open() -> Self {
         let endpoint = format!("tcp/127.0.0.1:{}", loopback::free_port());
-        let config = |listen: Vec<String>, connect: Vec<String>| TransportConfig {
-            team: "bench".into(),
-            listen,
-            connect,
-            tls: None,
-            commander: None,
-        };
         let follower = Node::open(&config(vec![endpoint.clone()], vec![])).expect("follower");
         let leader = Node::open(&config(vec![], vec![endpoint])).expect("leader");
+        wait_connected(&follower);
+        wait_connected(&leader);
         let deadline = Instant::now() + Duration::from_secs(10);
-        while follower.peer_count() == 0 || leader.peer_count() == 0 {
-            assert!(Instant::now() < deadline, "the peers never connected");
-            std::thread::sleep(Duration::from_millis(10));
-        }
         let (arrived, arrivals) = sync_channel::<Arrival>(64);
         let subscription = follower
             .subscribe::<TwistStamped, _>(ROBOT, Topic::CmdVel, MAX_LINK_BYTES, move |command| {
@@ -306,6 +316,102 @@ fn paced(name: &str, link: &mut impl OneWay) -> (Duration, Duration) {
     (p50, p99)
 }
 
+/// Set in the environment of this bench's own executable to make it the follower process of the
+/// two-process measurement; the value is the endpoint to listen on.
+const FOLLOWER_PROCESS: &str = "TANDEM_LATENCY_FOLLOWER";
+/// Warm-up commands (before the measured ones) carry this `linear.z`, and are not counted.
+const WARM_UP_Z: f64 = 1.0;
+
+/// Nanoseconds since the Unix epoch: the one clock two processes on a machine share.
+fn wall_clock_nanos() -> i64 {
+    let since = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH);
+    since.map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+}
+
+/// The follower process: listens on `endpoint`, takes each command's one-way latency from its
+/// stamp (the leader's wall clock) to its decoding, and when its stdin closes prints
+/// `count p50_ns p99_ns max_ns` of the measured commands.
+fn follower_process(endpoint: &str) {
+    use std::io::{Read, Write};
+    let node = Node::open(&config(vec![endpoint.to_owned()], vec![])).expect("follower");
+    let (arrived, arrivals) = sync_channel::<i64>(2 * PACED_COMMANDS);
+    let _subscription = node
+        .subscribe::<TwistStamped, _>(ROBOT, Topic::CmdVel, MAX_LINK_BYTES, move |command| {
+            let now = wall_clock_nanos();
+            if command.twist.linear.z != WARM_UP_Z {
+                let _ = arrived.try_send(now - command.header.stamp.to_nanos());
+            }
+        })
+        .expect("subscribe");
+    println!("ready");
+    let _ = std::io::stdout().flush();
+    let _ = std::io::stdin().read_to_end(&mut Vec::new());
+    let mut latencies: Vec<i64> = arrivals.try_iter().collect();
+    latencies.sort_unstable();
+    let at = |p: usize| latencies[(latencies.len() * p).div_ceil(100).max(1) - 1];
+    if latencies.is_empty() {
+        println!("0 0 0 0");
+    } else {
+        println!("{} {} {} {}", latencies.len(), at(50), at(99), latencies[latencies.len() - 1]);
+    }
+}
+
+/// [`PACED_COMMANDS`] commands at [`PACED_PERIOD`] from this process to a follower process (this
+/// executable again): the leader and follower as separate processes, each with its own Zenoh
+/// runtime, as they run. Prints and returns p50 and p99.
+fn paced_across_processes() -> (Duration, Duration) {
+    use std::io::{BufRead, Write};
+    use std::process::{Command, Stdio};
+    let endpoint = format!("tcp/127.0.0.1:{}", loopback::free_port());
+    let mut child = Command::new(std::env::current_exe().expect("this executable"))
+        .env(FOLLOWER_PROCESS, &endpoint)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("spawn the follower process");
+    let mut lines = std::io::BufReader::new(child.stdout.take().expect("stdout")).lines();
+    assert_eq!(lines.next().and_then(Result::ok).as_deref(), Some("ready"));
+    let leader = Node::open(&config(vec![], vec![endpoint])).expect("leader");
+    wait_connected(&leader);
+    let mut publisher = leader.publisher::<TwistStamped>(ROBOT, Topic::CmdVel).expect("publisher");
+    let mut command = command();
+    let mut send = |command: &mut TwistStamped, at: Instant| {
+        if let Some(wait) = at.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        command.header.stamp = Time::from_nanos(wall_clock_nanos());
+        publisher.put(command).expect("put");
+    };
+    // One second of warm-up: the follower's subscription reaches the leader in milliseconds.
+    let warm_up = (Duration::from_secs(1).as_nanos() / PACED_PERIOD.as_nanos()) as u32;
+    command.twist.linear.z = WARM_UP_Z;
+    let start = Instant::now();
+    for i in 0..warm_up {
+        send(&mut command, start + PACED_PERIOD * i);
+    }
+    command.twist.linear.z = 0.0;
+    for i in 0..PACED_COMMANDS as u32 {
+        send(&mut command, start + PACED_PERIOD * (warm_up + i));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    drop(child.stdin.take());
+    let line = lines.next().and_then(Result::ok).expect("the follower's figures");
+    let _ = child.wait();
+    let figures: Vec<i64> = line.split(' ').map(|f| f.parse().expect("a figure")).collect();
+    let [count, p50, p99, max] = figures[..] else { panic!("figures: {line}") };
+    let ns = |n: i64| Duration::from_nanos(n.max(0) as u64);
+    eprintln!(
+        "zenoh, two processes: {count} commands at {} Hz: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs, {} lost",
+        1.0 / PACED_PERIOD.as_secs_f64(),
+        ns(p50).as_secs_f64() * 1e6,
+        ns(p99).as_secs_f64() * 1e6,
+        ns(max).as_secs_f64() * 1e6,
+        PACED_COMMANDS as i64 - count,
+    );
+    let _ = std::io::stderr().flush();
+    (ns(p50), ns(p99))
+}
+
 fn latency(c: &mut Criterion) {
     let mut zenoh = ZenohLink::open();
     let mut reference = ThreadLink::open();
@@ -330,19 +436,32 @@ fn latency(c: &mut Criterion) {
     // should not spend 40 s on the paced sample.
     if std::env::args().any(|arg| arg == "--bench") {
         let (zenoh_p50, zenoh_p99) = paced("zenoh, tcp on loopback", &mut zenoh);
+        let (processes_p50, processes_p99) = paced_across_processes();
         let (reference_p50, reference_p99) = paced("sync_channel (reference)", &mut reference);
         let (tcp_p50, tcp_p99) = paced("plain tcp (reference)", &mut tcp);
         let ratio = |a: Duration, b: Duration| a.as_secs_f64() / b.as_secs_f64();
         eprintln!(
-            "zenoh / sync_channel: p50 {:.1}x, p99 {:.1}x; zenoh / plain tcp: p50 {:.1}x, p99 {:.1}x",
+            "zenoh / sync_channel: p50 {:.1}x, p99 {:.1}x; zenoh / plain tcp: p50 {:.1}x, p99 {:.1}x; \
+             two processes / plain tcp: p50 {:.1}x, p99 {:.1}x",
             ratio(zenoh_p50, reference_p50),
             ratio(zenoh_p99, reference_p99),
             ratio(zenoh_p50, tcp_p50),
             ratio(zenoh_p99, tcp_p99),
+            ratio(processes_p50, tcp_p50),
+            ratio(processes_p99, tcp_p99),
         );
     }
     assert_eq!(zenoh.follower.malformed() + zenoh.leader.malformed(), 0, "a payload was refused");
 }
 
 criterion_group!(benches, latency);
-criterion_main!(benches);
+
+fn main() {
+    // The two-process measurement runs this executable again as its follower.
+    if let Ok(endpoint) = std::env::var(FOLLOWER_PROCESS) {
+        follower_process(&endpoint);
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
