@@ -8,6 +8,10 @@
 //! the simulation clock, on which both judge time). Only one side dials each pair. Each
 //! process's configuration, script and log are written beside the run's outputs.
 //!
+//! With `tls` the whole team talks mutual TLS, as on the robots: the runner makes a team CA in
+//! `OUT/pki` and issues a certificate to the simulator (`sim`), to each follower (its name) and
+//! to each leader (`NAME-leader`), and each follower obeys only its own leader's certificate.
+//!
 //! The simulation holds at t = 0 until every leader's first heartbeat (and then until its
 //! follower's first answer). With `wait` the processes are not started: the commands are
 //! printed and the runner waits (up to [`crate::remote::STARTUP_TIMEOUT`]) for someone to start
@@ -23,7 +27,8 @@ use tandem_leader::script::CommandScript;
 use tandem_shared::keys::Topic;
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::tandem_msgs::Heartbeat;
-use tandem_shared::transport::{Node, TransportConfig, TransportError};
+use tandem_shared::pki::{self, PkiError};
+use tandem_shared::transport::{Node, TlsFiles, TransportConfig, TransportError};
 
 /// How to run distributed.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -34,12 +39,31 @@ pub struct DistributedOptions {
     pub base_port: u16,
     /// Print the commands instead of starting the processes.
     pub wait: bool,
+    /// Mutual TLS with a team CA made for the run, instead of plain TCP on loopback.
+    pub tls: bool,
 }
 
 impl Default for DistributedOptions {
     fn default() -> Self {
-        Self { team: "sim".into(), base_port: 7450, wait: false }
+        Self { team: "sim".into(), base_port: 7450, wait: false, tls: false }
     }
+}
+
+impl DistributedOptions {
+    /// `tcp/` or, with [`DistributedOptions::tls`], `tls/` on loopback at `port`.
+    fn endpoint(&self, port: usize) -> String {
+        format!("{}/127.0.0.1:{port}", if self.tls { "tls" } else { "tcp" })
+    }
+}
+
+/// Where a TLS run keeps its team's certificates.
+pub fn pki_dir(out_dir: &Path) -> PathBuf {
+    out_dir.join("pki")
+}
+
+/// The certificate name of `follower`'s leader in a TLS run.
+pub fn leader_name(follower: &str) -> String {
+    format!("{follower}-leader")
 }
 
 /// Why a distributed run could not start.
@@ -48,6 +72,9 @@ pub enum DistributedError {
     /// The network.
     #[error(transparent)]
     Transport(#[from] TransportError),
+    /// The team's certificates.
+    #[error(transparent)]
+    Pki(#[from] PkiError),
     /// A program that was not found or would not start.
     #[error(
         "cannot start {program}: {source} (build it: cargo build --release -p {package}; or set {variable})"
@@ -124,11 +151,13 @@ pub fn process_args(
     follower: &FollowerProcess<'_>,
     out_dir: &Path,
 ) -> (Vec<String>, Option<Vec<String>>) {
-    let sim_endpoint = format!("tcp/127.0.0.1:{}", options.base_port);
-    let endpoint = format!("tcp/127.0.0.1:{}", options.base_port as usize + 1 + index);
+    let sim_endpoint = options.endpoint(options.base_port.into());
+    let endpoint = options.endpoint(options.base_port as usize + 1 + index);
+    let pki = pki_dir(out_dir).display().to_string();
+    let leader = leader_name(follower.name);
     let file =
         |suffix: &str| out_dir.join(format!("{}.{suffix}", follower.name)).display().to_string();
-    let follower_args = [
+    let mut follower_args = [
         "run",
         "--name",
         follower.name,
@@ -145,6 +174,9 @@ pub fn process_args(
     ]
     .map(String::from)
     .to_vec();
+    if options.tls {
+        follower_args.extend(["--tls-dir", &pki, "--leader", &leader].map(String::from));
+    }
     let leader_args = follower.script.map(|_| {
         let duration = format!("{}", follower.duration_s + 1.0);
         let mut args = [
@@ -169,9 +201,29 @@ pub fn process_args(
         if let Some(robot) = follower.drive {
             args.extend(["--drive".into(), robot.into()]);
         }
+        if options.tls {
+            args.extend(["--tls-dir", &pki, "--name", &leader].map(String::from));
+        }
         args
     });
     (follower_args, leader_args)
+}
+
+/// Makes the run's team CA and issues the certificates of the module doc; the simulator's.
+fn issue_certificates(
+    options: &DistributedOptions,
+    followers: &[FollowerProcess<'_>],
+    out_dir: &Path,
+) -> Result<TlsFiles, PkiError> {
+    let dir = pki_dir(out_dir);
+    // A fresh CA per run: an earlier run's files in the folder are not this team's.
+    let _ = std::fs::remove_dir_all(&dir);
+    pki::init(&dir, &options.team)?;
+    for follower in followers {
+        pki::issue(&dir, follower.name, &[])?;
+        pki::issue(&dir, &leader_name(follower.name), &[])?;
+    }
+    pki::issue(&dir, "sim", &[])
 }
 
 impl Team {
@@ -181,12 +233,13 @@ impl Team {
         followers: &[FollowerProcess<'_>],
         out_dir: &Path,
     ) -> Result<Self, DistributedError> {
-        let sim_endpoint = format!("tcp/127.0.0.1:{}", options.base_port);
+        let tls =
+            if options.tls { Some(issue_certificates(options, followers, out_dir)?) } else { None };
         let node = Node::open(&TransportConfig {
             team: options.team.clone(),
-            listen: vec![sim_endpoint.clone()],
+            listen: vec![options.endpoint(options.base_port.into())],
             connect: Vec::new(),
-            tls: None,
+            tls,
             commander: None,
         })?;
         let mut team = Self { node, options: options.clone(), children: Vec::new() };

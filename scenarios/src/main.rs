@@ -47,6 +47,10 @@ enum Command {
         /// With --distributed: the simulator's port (followers take the next ones).
         #[arg(long, default_value_t = 7450, requires = "distributed")]
         base_port: u16,
+        /// With --distributed: mutual TLS between every process, with a team CA made for the
+        /// run in OUT/pki, each follower obeying only its own leader's certificate.
+        #[arg(long, requires = "distributed")]
+        tls: bool,
     },
     /// Check a scenario file without running it.
     Validate {
@@ -63,7 +67,7 @@ enum Command {
 
 fn main() -> ExitCode {
     match Cli::parse().command {
-        Command::Run { file, out, backend, seed, distributed, wait, base_port } => {
+        Command::Run { file, out, backend, seed, distributed, wait, base_port, tls } => {
             let scenario =
                 match Scenario::from_file(&file).and_then(|s| runner::world_spec(&s).map(|_| s)) {
                     Ok(s) => s,
@@ -76,6 +80,7 @@ fn main() -> ExitCode {
             let distributed = distributed.then(|| DistributedOptions {
                 base_port,
                 wait,
+                tls,
                 ..DistributedOptions::default()
             });
             let options = RunOptions { backend, seed, out_dir: out, progress: true, distributed };
