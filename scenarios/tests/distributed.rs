@@ -51,6 +51,13 @@ fn log(out: &Path, name: &str) -> String {
     std::fs::read_to_string(out.join(name)).unwrap_or_default()
 }
 
+/// The number the follower's exit line puts just before `label` (" commands taken"); 0 when
+/// the log has no such count.
+fn exit_count(log: &str, label: &str) -> u64 {
+    let (before, _) = log.split_once(label).unwrap_or_default();
+    before.rsplit(' ').next().and_then(|n| n.parse().ok()).unwrap_or(0)
+}
+
 #[test]
 fn walk_forward_passes_with_the_follower_and_leader_as_processes() {
     let (summary, out) = run_distributed("walk-forward", "distributed-test");
@@ -64,12 +71,7 @@ fn walk_forward_passes_with_the_follower_and_leader_as_processes() {
     // The follower took the leader's commands and heartbeats, none malformed, and said it runs
     // unauthenticated on loopback.
     assert!(follower_log.contains("plain TCP on loopback"), "{follower_log}");
-    let taken: u64 = follower_log
-        .split(" commands taken")
-        .next()
-        .and_then(|s| s.rsplit(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or(0);
+    let taken = exit_count(&follower_log, " commands taken");
     assert!(taken > 400, "10 s of commands at 50 Hz: {follower_log}");
     assert!(follower_log.contains(" 0 malformed"), "{follower_log}");
     // Stopped by SIGTERM at the end, the follower finished its recording: it opens with its
@@ -158,12 +160,7 @@ fn walk_forward_passes_over_mutual_tls_and_an_intruders_commands_are_rejected() 
     let follower_log = log(&out, "go2.tandem-follower.log");
     assert!(summary.passed, "{:?}\n{follower_log}", summary.criteria);
     assert!(!follower_log.contains("plain TCP"), "{follower_log}");
-    let rejected: u64 = follower_log
-        .split(" rejected from other peers")
-        .next()
-        .and_then(|s| s.rsplit(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or(0);
+    let rejected = exit_count(&follower_log, " rejected from other peers");
     // The intruder sends for the whole run at 50 Hz; some leave before the follower listens.
     assert!(rejected > 100 && rejected <= sent, "{rejected} of {sent}: {follower_log}");
     let bytes = std::fs::read(out.join("go2.follower.mcap")).unwrap();
