@@ -32,18 +32,31 @@ fn run_distributed(case: &str, team: &str) -> (Summary, PathBuf) {
 }
 
 fn run_with(case: &str, distributed: &DistributedOptions) -> (Summary, PathBuf) {
+    let out = out_dir(distributed);
+    let options = run_options(distributed, &out);
+    (runner::run(&shipped(case), &options).unwrap(), out)
+}
+
+/// The shipped scenario `case`.
+fn shipped(case: &str) -> Scenario {
     let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
-    let scenario = Scenario::from_file(&cases.join(format!("{case}.toml"))).unwrap();
-    let out =
-        std::env::temp_dir().join(format!("tandem-{}-{}", distributed.team, std::process::id()));
-    let options = RunOptions {
+    Scenario::from_file(&cases.join(format!("{case}.toml"))).unwrap()
+}
+
+/// A distributed run's output folder, one per team and test process.
+fn out_dir(distributed: &DistributedOptions) -> PathBuf {
+    std::env::temp_dir().join(format!("tandem-{}-{}", distributed.team, std::process::id()))
+}
+
+/// A quiet rapier run, distributed as `distributed` says, into `out`.
+fn run_options(distributed: &DistributedOptions, out: &Path) -> RunOptions {
+    RunOptions {
         backend: Backend::Rapier,
         seed: None,
-        out_dir: out.clone(),
+        out_dir: out.to_path_buf(),
         progress: false,
         distributed: Some(distributed.clone()),
-    };
-    (runner::run(&scenario, &options).unwrap(), out)
+    }
 }
 
 /// A process's log in the run's folder (empty when it wrote none).
@@ -116,8 +129,7 @@ fn walk_forward_passes_over_mutual_tls_and_an_intruders_commands_are_rejected() 
         wait: false,
         tls: true,
     };
-    let out =
-        std::env::temp_dir().join(format!("tandem-{}-{}", distributed.team, std::process::id()));
+    let out = out_dir(&distributed);
     let _ = std::fs::remove_dir_all(&out);
     let done = Arc::new(AtomicBool::new(false));
     let intruder = {
@@ -222,23 +234,16 @@ fn killing_the_leader_stops_the_follower_and_a_killed_followers_recording_still_
     use tandem_shared::msg::tandem_msgs::FollowerStatus;
     use tandem_shared::transport::{Node, TransportConfig};
 
-    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
-    let scenario = Scenario::from_file(&cases.join("walk-forward.toml")).unwrap();
-    let out = std::env::temp_dir().join(format!("tandem-kill-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+    let scenario = shipped("walk-forward");
     let distributed = DistributedOptions {
         team: "kill-test".into(),
         base_port: free_port_pair(),
         wait: true,
         tls: false,
     };
-    let options = RunOptions {
-        backend: Backend::Rapier,
-        seed: None,
-        out_dir: out.clone(),
-        progress: false,
-        distributed: Some(distributed.clone()),
-    };
+    let out = out_dir(&distributed);
+    let _ = std::fs::remove_dir_all(&out);
+    let options = run_options(&distributed, &out);
     let runner = {
         let scenario = scenario.clone();
         std::thread::Builder::new()

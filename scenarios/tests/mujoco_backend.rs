@@ -3,6 +3,8 @@
 //! its mounts) and against the rapier backend on the shipped scenarios.
 #![cfg(feature = "mujoco")]
 
+mod common;
+
 use nalgebra::{Unit, Vector3};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -12,9 +14,7 @@ use tandem_scenarios::catalog;
 use tandem_scenarios::mujoco_backend::{self, MujocoSim};
 use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::Scenario;
-use tandem_scenarios::sim::{
-    BodyRef, BoxSpec, PayloadSpec, RobotSpec, RodEnd, RodSpec, Simulator, WorldSpec,
-};
+use tandem_scenarios::sim::{BodyRef, BoxSpec, PayloadSpec, RobotSpec, Simulator, WorldSpec};
 
 fn stand_joints() -> Vector12 {
     Vector12::from_fn(|i, _| [0.0, 0.9, -1.8][i % 3])
@@ -258,18 +258,10 @@ fn rays_hit_a_box_and_the_ground_and_miss_into_the_void() {
 fn rod_pair(mass: f64) -> MujocoSim {
     let a = standing();
     let mut b = a;
-    b.position.x = 1.2;
+    b.position.x = common::ROD_PAIR_SPACING_M;
     let mut spec = world(9.81, a);
     spec.robots.push(robot("leader", b));
-    spec.rod = Some(RodSpec {
-        robot: 0,
-        mount: Vector3::new(0.1, 0.0, 0.08),
-        direction: Vector3::x(),
-        length: 1.0,
-        radius: 0.015,
-        mass,
-        end: RodEnd::Robot { robot: 1, mount: Vector3::new(-0.1, 0.0, 0.08) },
-    });
+    spec.rod = Some(common::level_rod(mass));
     MujocoSim::new(&spec).unwrap()
 }
 

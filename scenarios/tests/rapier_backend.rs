@@ -1,6 +1,8 @@
 //! The rapier backend against closed forms: kinematic agreement with tandem's model, free fall,
 //! velocity conventions, a PD stand.
 
+mod common;
+
 use nalgebra::Vector3;
 use std::sync::Arc;
 use tandem_follower::model::RobotModel;
@@ -195,7 +197,7 @@ fn pair_world(rod_mass: Option<f64>) -> WorldSpec {
     let mut a = Configuration::level(stand_joints());
     a.position.z = 0.29;
     let mut b = a;
-    b.position.x = 1.2;
+    b.position.x = common::ROD_PAIR_SPACING_M;
     let mut spec = world(9.81, a);
     spec.robots.push(RobotSpec {
         name: "leader".into(),
@@ -203,18 +205,7 @@ fn pair_world(rod_mass: Option<f64>) -> WorldSpec {
         initial: b,
         payloads: vec![],
     });
-    spec.rod = rod_mass.map(|mass| tandem_scenarios::sim::RodSpec {
-        robot: 0,
-        mount: Vector3::new(0.1, 0.0, 0.08),
-        direction: Vector3::x(),
-        length: 1.0,
-        radius: 0.015,
-        mass,
-        end: tandem_scenarios::sim::RodEnd::Robot {
-            robot: 1,
-            mount: Vector3::new(-0.1, 0.0, 0.08),
-        },
-    });
+    spec.rod = rod_mass.map(common::level_rod);
     spec
 }
 
@@ -247,7 +238,7 @@ fn pull_pair(with_rod: bool) -> (f64, f64) {
         pair_step(&mut sim, if step > 1000 { 40.0 } else { 0.0 });
         worst = sim.rod_joint_gaps().into_iter().fold(worst, f64::max);
     }
-    (worst, sim.robot_state(1).config.position.x - 1.2)
+    (worst, sim.robot_state(1).config.position.x - common::ROD_PAIR_SPACING_M)
 }
 
 #[test]

@@ -346,13 +346,18 @@ fn follower_process(endpoint: &str) {
     println!("ready");
     let _ = std::io::stdout().flush();
     let _ = std::io::stdin().read_to_end(&mut Vec::new());
-    let mut latencies: Vec<i64> = arrivals.try_iter().collect();
+    let mut latencies: Vec<Duration> =
+        arrivals.try_iter().map(|ns| Duration::from_nanos(ns.max(0) as u64)).collect();
     latencies.sort_unstable();
-    let at = |p: usize| latencies[(latencies.len() * p).div_ceil(100).max(1) - 1];
-    if latencies.is_empty() {
-        println!("0 0 0 0");
-    } else {
-        println!("{} {} {} {}", latencies.len(), at(50), at(99), latencies[latencies.len() - 1]);
+    match latencies.last() {
+        None => println!("0 0 0 0"),
+        Some(max) => println!(
+            "{} {} {} {}",
+            latencies.len(),
+            percentile(&latencies, 50).as_nanos(),
+            percentile(&latencies, 99).as_nanos(),
+            max.as_nanos()
+        ),
     }
 }
 
