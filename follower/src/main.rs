@@ -81,7 +81,7 @@ fn run(args: &RunArgs) -> ExitCode {
             eprintln!(
                 "tandem-follower: stopped at {:.3} s after {} ticks ({} fallbacks); leader: {} \
                  commands taken, {} stale, {} out of order, {} heartbeats ({} missed); {} rejected \
-                 from other peers; {} malformed; {} LiDAR clouds",
+                 from other peers; {} malformed; {} LiDAR clouds; {} answers repeated to the robot",
                 report.time_s,
                 report.ticks,
                 report.fallbacks,
@@ -92,7 +92,8 @@ fn run(args: &RunArgs) -> ExitCode {
                 report.link.heartbeats_missed,
                 report.rejected,
                 report.malformed,
-                report.clouds
+                report.clouds,
+                report.answers_repeated
             );
             ExitCode::SUCCESS
         }

@@ -5,15 +5,18 @@
 //! conversions to and from the port's plain values are here, for both sides.
 //!
 //! A simulated robot in lock-step waits for the command that answers its sensors, and sends its
-//! sensors again until it comes (the first may go out before the follower subscribed); the
-//! follower therefore takes each stamp once ([`RobotClient::next`] drops repeats and older
-//! stamps), and answers with the same stamp.
+//! sensors again until it comes. Either side's first message may be lost: the robot's sensors
+//! when they go out before the follower subscribed, the follower's answer when it goes out
+//! before the robot's command subscription has reached the follower (Zenoh sends a put only to
+//! the subscribers it knows). The follower therefore runs the controller once per stamp, and
+//! answers a repeat of the sensors it last answered by sending the same answer again
+//! ([`RobotClient::next`]); older stamps are dropped.
 
 use crate::port::{ImuReading, JointReadings, Sensors};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use tandem_shared::command::JointCommand;
 use tandem_shared::keys::Topic;
 use tandem_shared::msg::builtin_interfaces::Time;
@@ -145,6 +148,15 @@ pub struct Cloud {
     pub points: Vec<[f32; 3]>,
 }
 
+/// What the port's subscriptions hand the control thread.
+#[expect(clippy::large_enum_variant, reason = "boxing would allocate for every sensor set")]
+enum Arrival {
+    /// A sensor set newer than any before.
+    Sensors(Sensors),
+    /// The newest sensor set once more: the robot has not had its answer.
+    Repeat(Time),
+}
+
 /// Pairs joint states with the IMU sample of the same stamp.
 #[derive(Default)]
 struct Pairing {
@@ -156,41 +168,50 @@ struct Pairing {
 }
 
 impl Pairing {
-    fn offer(&mut self, sender: &SyncSender<Sensors>) {
+    /// Hands on a complete pair: new sensors, or a repeat of the newest; a pair is used once,
+    /// so a robot sending both messages again makes one repeat.
+    fn offer(&mut self, sender: &SyncSender<Arrival>) {
         let (Some(joints), Some(imu)) = (&self.joints, &self.imu) else { return };
         if joints.header.stamp != imu.header.stamp {
             return;
         }
         let stamp = joints.header.stamp;
-        if self.last_stamp.is_some_and(|last| stamp.to_nanos() <= last.to_nanos()) {
-            return;
-        }
-        self.last_stamp = Some(stamp);
-        match sensors(joints, imu) {
-            Ok(sensors) => {
-                if let Err(TrySendError::Full(_)) = sender.try_send(sensors) {
-                    self.dropped += 1;
+        let arrival = match self.last_stamp {
+            Some(last) if stamp == last => Arrival::Repeat(stamp),
+            Some(last) if stamp.to_nanos() < last.to_nanos() => return,
+            _ => match sensors(joints, imu) {
+                Ok(sensors) => Arrival::Sensors(sensors),
+                Err(_) => {
+                    self.rejected += 1;
+                    return;
                 }
-            }
-            Err(_) => self.rejected += 1,
+            },
+        };
+        (self.joints, self.imu, self.last_stamp) = (None, None, Some(stamp));
+        // A repeat that finds the queue full is not counted: the robot repeats until answered.
+        if let Err(TrySendError::Full(Arrival::Sensors(_))) = sender.try_send(arrival) {
+            self.dropped += 1;
         }
     }
 }
 
 /// The follower's side of the robot port over Zenoh.
 pub struct RobotClient {
-    sensors: Receiver<Sensors>,
+    arrivals: Receiver<Arrival>,
     clouds: Receiver<Cloud>,
     pairing: Arc<Mutex<Pairing>>,
     commands: Publisher<tandem_msgs::JointCommand>,
     command_message: tandem_msgs::JointCommand,
+    /// The stamp `command_message` answers, once one is sent.
+    answered: Option<Time>,
+    answers_repeated: u64,
     _subscriptions: [Subscription; 3],
 }
 
 impl RobotClient {
     /// Subscribes to `robot`'s sensors and prepares its command publisher.
     pub fn new(node: &Node, robot: &str) -> Result<Self, TransportError> {
-        let (sender, sensors) = std::sync::mpsc::sync_channel(SENSOR_QUEUE);
+        let (sender, arrivals) = std::sync::mpsc::sync_channel(SENSOR_QUEUE);
         let pairing = Arc::new(Mutex::new(Pairing::default()));
         let (p, s) = (Arc::clone(&pairing), sender.clone());
         let joints = node.subscribe::<JointState, _>(
@@ -222,18 +243,34 @@ impl RobotClient {
                 }
             })?;
         Ok(Self {
-            sensors,
+            arrivals,
             clouds,
             pairing,
             commands: node.publisher(robot, Topic::JointCommand)?,
             command_message: tandem_msgs::JointCommand::default(),
+            answered: None,
+            answers_repeated: 0,
             _subscriptions: [joints, imu, lidar],
         })
     }
 
-    /// The next sensor set, waiting at most `timeout`; `None` when none came.
-    pub fn next(&self, timeout: Duration) -> Option<Sensors> {
-        self.sensors.recv_timeout(timeout).ok()
+    /// The next new sensor set, waiting at most `timeout`; `None` when none came. Sensors the
+    /// robot sends again, because the answer to them was lost, are answered here with the
+    /// same command again.
+    pub fn next(&mut self, timeout: Duration) -> Result<Option<Sensors>, TransportError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let wait = deadline.saturating_duration_since(Instant::now());
+            match self.arrivals.recv_timeout(wait) {
+                Ok(Arrival::Sensors(sensors)) => return Ok(Some(sensors)),
+                Ok(Arrival::Repeat(stamp)) if self.answered == Some(stamp) => {
+                    self.commands.put(&self.command_message)?;
+                    self.answers_repeated += 1;
+                }
+                Ok(Arrival::Repeat(_)) => {}
+                Err(_) => return Ok(None),
+            }
+        }
     }
 
     /// A LiDAR cloud that has arrived, if any (never waits).
@@ -249,7 +286,13 @@ impl RobotClient {
         self.command_message.effort = command.effort;
         self.command_message.kp = command.kp;
         self.command_message.kd = command.kd;
+        self.answered = Some(self.command_message.header.stamp);
         self.commands.put(&self.command_message)
+    }
+
+    /// Answers sent again because the robot repeated its sensors.
+    pub fn answers_repeated(&self) -> u64 {
+        self.answers_repeated
     }
 
     /// Sensor sets dropped because the control thread was behind, and joint states rejected

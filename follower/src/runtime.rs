@@ -94,6 +94,8 @@ pub struct RunReport {
     pub telemetry_dropped: u64,
     /// LiDAR clouds handed to the CBF.
     pub clouds: u64,
+    /// Answers sent again because the robot repeated its sensors (a lost joint command).
+    pub answers_repeated: u64,
     /// Robot time at the end [s].
     pub time_s: f64,
 }
@@ -372,13 +374,14 @@ pub fn run(
         rejected: 0,
         telemetry_dropped: 0,
         clouds: 0,
+        answers_repeated: 0,
         time_s: 0.0,
     };
     let (mut tick_sum_s, mut tick_max_s, mut ticks_in_window, mut over_budget) =
         (0.0, 0.0f64, 0u64, 0u64);
     let mut start_s = None;
     while !shutdown.load(Ordering::Relaxed) {
-        let Some(sensors) = robot.next(Duration::from_millis(100)) else { continue };
+        let Some(sensors) = robot.next(Duration::from_millis(100))? else { continue };
         let now = sensors.time_s;
         let start = *start_s.get_or_insert(now);
         report.time_s = now;
@@ -443,6 +446,7 @@ pub fn run(
     report.fallbacks = status.fallbacks;
     report.link = leader.health().0;
     report.malformed = node.malformed();
+    report.answers_repeated = robot.answers_repeated();
     report.rejected = node.rejected_commands().count().unwrap_or(0);
     match recorded {
         Ok(result) => result?,

@@ -151,6 +151,7 @@ impl RemoteFollower {
                 }
                 match self.commands.recv_timeout(resend_at.min(give_up) - now) {
                     Ok(message) if message.header.stamp == wanted => {
+                        self.answered = true;
                         return Ok(joint_command(&message));
                     }
                     // An answer to older sensors (a resend crossed it): wait for ours.

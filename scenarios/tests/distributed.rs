@@ -105,12 +105,7 @@ fn walk_forward_passes_with_the_follower_and_leader_as_processes() {
 /// the same team but another name dials the follower and commands it backwards: the walk
 /// passes, and the follower counts the intruder's commands as rejected, in its status and in
 /// its exit line.
-// Ignored until understood: about one run in four, with the other tests beside it, the follower
-// stops answering its robot within the first seconds (the runner's "no joint command answered"
-// after its 5 s wait). Not the periodic read of the rejected count: it hangs with that read off
-// too. Run it with `cargo test -p tandem-scenarios --test distributed -- --ignored`.
 #[test]
-#[ignore = "the follower over TLS sometimes stops answering its robot: under investigation"]
 fn walk_forward_passes_over_mutual_tls_and_an_intruders_commands_are_rejected() {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, Ordering};
