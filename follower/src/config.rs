@@ -6,6 +6,9 @@
 //! tables ([`FollowerConfig::layered`]); the result must not hold a key the defaults do not know,
 //! and [`FollowerConfig::validate`] checks the values.
 
+use crate::contact::ContactParams;
+use crate::estimator::EstimatorParams;
+use crate::taps::TapsParams;
 use serde::{Deserialize, Serialize};
 
 /// The documented default configuration file.
@@ -64,52 +67,6 @@ pub struct FilterConfig {
     pub joint_velocity_hz: f64,
     /// Motor torques [Hz].
     pub joint_torque_hz: f64,
-}
-
-/// The Cheetah-3 Kalman filter (see [`crate::estimator`]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EstimatorConfig {
-    /// Process noise of the base position.
-    pub process_noise_position: f64,
-    /// Process noise of the base velocity.
-    pub process_noise_velocity: f64,
-    /// Process noise of a foot position.
-    pub process_noise_foot: f64,
-    /// Noise of a measured foot position relative to the base.
-    pub sensor_noise_foot_position: f64,
-    /// Noise of a measured foot velocity relative to the base.
-    pub sensor_noise_foot_velocity: f64,
-    /// Noise of a planted foot's height.
-    pub sensor_noise_foot_height: f64,
-    /// Factor on an untrusted (swing) foot's noises.
-    pub swing_noise_scale: f64,
-}
-
-/// The contact detector (see [`crate::contact`]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ContactConfig {
-    /// Spread of the gait-phase model at the phase switches (fraction of the phase).
-    pub phase_std: f64,
-    /// Foot height below which contact is likely [m].
-    pub height_mean_m: f64,
-    /// Spread of the foot-height model [m].
-    pub height_std_m: f64,
-    /// Normal force above which contact is likely [N].
-    pub force_mean_n: f64,
-    /// Spread of the force model [N].
-    pub force_std_n: f64,
-    /// Variance of the phase prediction.
-    pub phase_model_variance: f64,
-    /// Variance of the height measurement.
-    pub height_measurement_variance: f64,
-    /// Variance of the force measurement.
-    pub force_measurement_variance: f64,
-    /// Probability at or above which a foot counts as in contact.
-    pub threshold: f64,
-    /// Swing progress after which a detected contact ends the swing early.
-    pub early_touchdown_after: f64,
 }
 
 /// The gait scheduler.
@@ -264,31 +221,6 @@ pub struct AdmittanceConfig {
     pub overload_release_s: f64,
 }
 
-/// TAPS and Algorithm 1 (paper Section IV); nominal period and height are the gait's and the
-/// control's.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TapsConfig {
-    /// Adapt the gait period and base height.
-    pub enabled: bool,
-    /// h_min [m].
-    pub margin_min_m: f64,
-    /// h_nom [m].
-    pub margin_nominal_m: f64,
-    /// η⁺ [s/s].
-    pub period_rise: f64,
-    /// η⁻ [s/s].
-    pub period_fall: f64,
-    /// γ⁻ [m/s].
-    pub height_fall_mps: f64,
-    /// γ⁺ [m/s].
-    pub height_rise_mps: f64,
-    /// t_g,max [s].
-    pub period_max_s: f64,
-    /// Lowest base height [m].
-    pub height_min_m: f64,
-}
-
 /// Collision avoidance with the leader (paper Section II-F); a_max is the planner's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -345,9 +277,9 @@ pub struct FollowerConfig {
     /// Joint signal filters.
     pub filters: FilterConfig,
     /// State estimator.
-    pub estimator: EstimatorConfig,
+    pub estimator: EstimatorParams,
     /// Contact detector.
-    pub contact: ContactConfig,
+    pub contact: ContactParams,
     /// Gait scheduler.
     pub gait: GaitConfig,
     /// Swing legs.
@@ -366,8 +298,8 @@ pub struct FollowerConfig {
     pub wrench: WrenchConfig,
     /// Admittance law.
     pub admittance: AdmittanceConfig,
-    /// TAPS and Algorithm 1.
-    pub taps: TapsConfig,
+    /// TAPS and Algorithm 1; the nominal period and height are the gait's and the control's.
+    pub taps: TapsParams,
     /// Payload on the trunk.
     pub payload: PayloadConfig,
     /// Collision avoidance.
@@ -390,27 +322,9 @@ impl Default for FollowerConfig {
                 joint_velocity_hz: 0.0,
                 joint_torque_hz: 0.0,
             },
-            estimator: EstimatorConfig {
-                process_noise_position: 0.02,
-                process_noise_velocity: 0.02,
-                process_noise_foot: 0.002,
-                sensor_noise_foot_position: 0.001,
-                sensor_noise_foot_velocity: 0.1,
-                sensor_noise_foot_height: 0.001,
-                swing_noise_scale: 1e4,
-            },
-            contact: ContactConfig {
-                phase_std: 0.05,
-                height_mean_m: 0.02,
-                height_std_m: 0.025,
-                force_mean_n: 20.0,
-                force_std_n: 10.0,
-                phase_model_variance: 0.1,
-                height_measurement_variance: 0.1,
-                force_measurement_variance: 0.05,
-                threshold: 0.5,
-                early_touchdown_after: 0.6,
-            },
+            estimator: EstimatorParams::default(),
+            // A foot within 2 cm of the ground is likely down (the detector's own default is 0).
+            contact: ContactParams { height_mean_m: 0.02, ..ContactParams::default() },
             gait: GaitConfig {
                 mode: "trot".into(),
                 start_after_s: 0.5,
@@ -467,7 +381,7 @@ impl Default for FollowerConfig {
                 overload_after_s: 0.3,
                 overload_release_s: 2.0,
             },
-            taps: TapsConfig {
+            taps: TapsParams {
                 enabled: true,
                 margin_min_m: 0.0,
                 margin_nominal_m: 0.02,

@@ -27,10 +27,12 @@
 //! weighted mean, leaving the phase prediction alone when both are; a non-finite progress is
 //! taken as mid-phase (c = ½), so the prediction is the bare schedule.
 
+use serde::{Deserialize, Serialize};
 use tandem_shared::robot::LEG_COUNT;
 
-/// Model and fusion parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Model and fusion parameters; the follower's `[contact]` configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ContactParams {
     /// σ_φ: spread of the touchdown and lift-off times, as a fraction of the phase [-].
     pub phase_std: f64,
@@ -50,6 +52,9 @@ pub struct ContactParams {
     pub force_measurement_variance: f64,
     /// Probability at and above which the foot is in contact [-].
     pub threshold: f64,
+    /// Swing progress from which a detected contact is an early touchdown that ends the swing
+    /// (earlier, a foot brushing the ground on lift-off would end it) [-].
+    pub early_touchdown_after: f64,
 }
 
 impl Default for ContactParams {
@@ -69,6 +74,7 @@ impl Default for ContactParams {
             height_measurement_variance: 0.1,
             force_measurement_variance: 0.05,
             threshold: 0.5,
+            early_touchdown_after: 0.6,
         }
     }
 }
@@ -93,7 +99,7 @@ pub struct ContactEstimate {
     pub probability: [f64; LEG_COUNT],
     /// probability ≥ threshold.
     pub contact: [bool; LEG_COUNT],
-    /// In contact while scheduled to swing.
+    /// In contact while scheduled to swing, from `early_touchdown_after` through the swing.
     pub early_touchdown: [bool; LEG_COUNT],
     /// Not in contact while scheduled in stance (a late touchdown or a slip off the ground).
     pub lost_contact: [bool; LEG_COUNT],
@@ -126,7 +132,9 @@ impl ContactDetector {
             let contact = probability >= self.params.threshold;
             self.estimate.probability[i] = probability;
             self.estimate.contact[i] = contact;
-            self.estimate.early_touchdown[i] = contact && !leg.scheduled_stance;
+            self.estimate.early_touchdown[i] = contact
+                && !leg.scheduled_stance
+                && leg.progress >= self.params.early_touchdown_after;
             self.estimate.lost_contact[i] = !contact && leg.scheduled_stance;
         }
         &self.estimate
@@ -379,15 +387,19 @@ mod tests {
     fn a_low_loaded_foot_in_swing_is_an_early_touchdown() {
         let mut detector = ContactDetector::new(ContactParams::default());
         let legs = [
-            leg(false, 0.5, 0.0, 120.0),
-            leg(false, 0.5, 0.12, 0.0),
+            leg(false, 0.7, 0.0, 120.0),
+            leg(false, 0.7, 0.12, 0.0),
             leg(true, 0.5, 0.0, 120.0),
             leg(false, 0.9, 0.005, 60.0),
         ];
-        let est = detector.update(&legs);
+        let est = *detector.update(&legs);
         assert_eq!(est.contact, [true, false, true, true]);
         assert_eq!(est.early_touchdown, [true, false, false, true]);
         assert_eq!(est.lost_contact, [false; 4]);
+        // The same loaded low foot early in its swing is in contact, yet no early touchdown.
+        let early = detector.update(&[leg(false, 0.3, 0.0, 120.0); 4]);
+        assert_eq!(early.contact, [true; 4]);
+        assert_eq!(early.early_touchdown, [false; 4]);
     }
 
     #[test]
@@ -445,7 +457,9 @@ mod tests {
                 let p = est.probability[i];
                 prop_assert!((0.0..=1.0).contains(&p), "{p}");
                 prop_assert_eq!(est.contact[i], p >= 0.5);
-                prop_assert_eq!(est.early_touchdown[i], est.contact[i] && !legs[i].scheduled_stance);
+                let late_in_swing = !legs[i].scheduled_stance
+                    && legs[i].progress >= ContactParams::default().early_touchdown_after;
+                prop_assert_eq!(est.early_touchdown[i], est.contact[i] && late_in_swing);
                 prop_assert_eq!(est.lost_contact[i], !est.contact[i] && legs[i].scheduled_stance);
             }
         }

@@ -26,8 +26,8 @@ use crate::admittance::{AdmittanceLaw, AdmittanceParams, OverloadGuard, Overload
 use crate::base_planner::{BasePlanner, BasePlannerParams, PlannerInput};
 use crate::cbf::{Cbf, CbfOutput, CloudStats, Segment};
 use crate::config::FollowerConfig;
-use crate::contact::{ContactDetector, ContactParams, LegContactInput};
-use crate::estimator::{EstimatorInput, EstimatorParams, LegMeasurement, StateEstimator};
+use crate::contact::{ContactDetector, LegContactInput};
+use crate::estimator::{EstimatorInput, LegMeasurement, StateEstimator};
 use crate::filters::Butterworth2;
 use crate::footstep::{self, FootstepInput, FootstepParams};
 use crate::gait::{GaitMode, GaitScheduler, LegPhase};
@@ -40,7 +40,7 @@ use crate::port::{Controller, LeaderInput, Sensors, Telemetry};
 use crate::reactive_qp::{FrictionCone, Gpgd, GpgdSettings, QpWeights, ReactiveQp, wrench_map};
 use crate::spatial::RigidInertia;
 use crate::swing::SwingTrajectory;
-use crate::taps::{self, Taps, TapsParams, TapsState};
+use crate::taps::{self, Nominal, Taps, TapsState};
 use crate::wrench::{WrenchEstimator, WrenchSettings};
 use crate::{Configuration, Quadruped, Vector12, Vector18};
 use nalgebra::{Isometry3, Rotation2, Rotation3, UnitQuaternion, Vector2, Vector3};
@@ -239,32 +239,10 @@ impl Follower {
             Vector2::zeros(),
             0.0,
         );
-        let k = &config.contact;
-        let contact = ContactDetector::new(ContactParams {
-            phase_std: k.phase_std,
-            height_mean_m: k.height_mean_m,
-            height_std_m: k.height_std_m,
-            force_mean_n: k.force_mean_n,
-            force_std_n: k.force_std_n,
-            phase_model_variance: k.phase_model_variance,
-            height_measurement_variance: k.height_measurement_variance,
-            force_measurement_variance: k.force_measurement_variance,
-            threshold: k.threshold,
-        });
+        let contact = ContactDetector::new(config.contact);
         let q = &config.qp;
-        let t = &config.taps;
-        let taps_params = TapsParams {
-            margin_min_m: t.margin_min_m,
-            margin_nominal_m: t.margin_nominal_m,
-            period_rise: t.period_rise,
-            period_fall: t.period_fall,
-            height_fall_mps: t.height_fall_mps,
-            height_rise_mps: t.height_rise_mps,
-            period_nominal_s: config.gait.period_s,
-            period_max_s: t.period_max_s,
-            height_nominal_m: config.control.body_height_m,
-            height_min_m: t.height_min_m,
-        };
+        let taps_nominal =
+            Nominal { period_s: config.gait.period_s, height_m: config.control.body_height_m };
         let horizon = m.horizon;
         Ok(Self {
             dt: 1.0 / rate,
@@ -314,7 +292,7 @@ impl Follower {
                 release_s: config.admittance.overload_release_s,
             }),
             normal_filter: Butterworth2::new(OVERLOAD_NORMAL_CUTOFF_HZ, rate)?,
-            taps: Taps::new(taps_params),
+            taps: Taps::new(config.taps, taps_nominal),
             reach_limited: false,
             cbf: Cbf::new(config.cbf_params(config.planner.max_acceleration_mps2[0]))
                 .map_err(|problem| crate::config::ConfigError::Invalid { key: "cbf", problem })?,
@@ -344,7 +322,7 @@ impl Follower {
                 contact_probability: [0.0; LEG_COUNT],
                 foot_forces: [Vector3::zeros(); LEG_COUNT],
                 base_force: Vector3::zeros(),
-                taps: *Taps::new(taps_params).state(),
+                taps: *Taps::new(config.taps, taps_nominal).state(),
                 compliance_acceleration: Vector2::zeros(),
                 overloaded: false,
                 overloads: 0,
@@ -449,21 +427,7 @@ impl Follower {
             let feet_rel = jac.points.map(|p| rotation * p);
             let height = -feet_rel.iter().map(|p| p.z).sum::<f64>() / 4.0;
             let position = Vector3::new(0.0, 0.0, height);
-            let e = &cfg.estimator;
-            StateEstimator::new(
-                EstimatorParams {
-                    process_noise_position: e.process_noise_position,
-                    process_noise_velocity: e.process_noise_velocity,
-                    process_noise_foot: e.process_noise_foot,
-                    sensor_noise_foot_position: e.sensor_noise_foot_position,
-                    sensor_noise_foot_velocity: e.sensor_noise_foot_velocity,
-                    sensor_noise_foot_height: e.sensor_noise_foot_height,
-                    swing_noise_scale: e.swing_noise_scale,
-                    ground_height: 0.0,
-                },
-                position,
-                feet_rel.map(|p| p + position),
-            )
+            StateEstimator::new(cfg.estimator, position, feet_rel.map(|p| p + position))
         });
         let previous = *estimator.output();
         let config = Configuration { position: previous.position, orientation, joints };
@@ -541,7 +505,7 @@ impl Follower {
         let detected = *self.contact.update(&contact_inputs);
         let stance: [bool; LEG_COUNT] = std::array::from_fn(|i| match phases[i] {
             LegPhase::Stance(_) => true,
-            LegPhase::Swing(u) => u >= cfg.contact.early_touchdown_after && detected.contact[i],
+            LegPhase::Swing(_) => detected.early_touchdown[i],
         });
         let legs: [LegMeasurement; LEG_COUNT] = std::array::from_fn(|i| {
             let qd_leg = qd_v.fixed_rows::<3>(3 * i);
@@ -617,20 +581,14 @@ impl Follower {
             dt,
         );
         // TAPS and Algorithm 1: the margin of the COM in the polygon of the estimated feet.
-        let taps = if cfg.taps.enabled {
-            let feet_xy = estimate.feet.map(|f| f.xy());
-            let polygon = taps::polygon(&feet_xy, self.gait.stance_fraction());
-            let state =
-                *self.taps.update(taps::margin(&polygon, &com.xy()), self.reach_limited, dt);
-            self.gait.set_period(state.period_s);
-            state
-        } else {
-            *self.taps.state()
-        };
+        let feet_xy = estimate.feet.map(|f| f.xy());
+        let polygon = taps::polygon(&feet_xy, self.gait.stance_fraction());
+        let taps = *self.taps.update(taps::margin(&polygon, &com.xy()), self.reach_limited, dt);
+        self.gait.set_period(taps.period_s);
         // The measured yaw, unwrapped to lie within half a turn of the reference.
         let tau_turn = std::f64::consts::TAU;
         let yaw = yaw_measured + tau_turn * ((reference.yaw - yaw_measured) / tau_turn).round();
-        let body_height = if cfg.taps.enabled { taps.height_m } else { cfg.control.body_height_m };
+        let body_height = taps.height_m;
         let com_height = body_height + com_b.z;
 
         // 4. Footsteps and swing targets.

@@ -39,6 +39,7 @@
 use std::fmt;
 
 use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
 use tandem_shared::robot::LEG_COUNT;
 
 /// State dimension: p, v and four feet.
@@ -77,8 +78,10 @@ pub const AT_REST_VELOCITY_VARIANCE: f64 = 1e-3;
 /// Initial variance of each foot position [m²], as the trunk's.
 pub const INITIAL_FOOT_VARIANCE: f64 = 1e-2;
 
-/// Noise parameters. The defaults are Cheetah's; see the module doc for the scaling.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Noise parameters; the follower's `[estimator]` configuration. The defaults are Cheetah's;
+/// see the module doc for the scaling.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct EstimatorParams {
     /// q_p: trunk-position process noise rate [m²/s]; Q_p = Δt/20 · q_p.
     pub process_noise_position: f64,
@@ -94,7 +97,9 @@ pub struct EstimatorParams {
     pub sensor_noise_foot_height: f64,
     /// k_swing: noise inflation of an untrusted leg, s_i = 1 + (1 − w_i) k_swing [-].
     pub swing_noise_scale: f64,
-    /// h: height of the ground under the feet in G [m].
+    /// h: height of the ground under the feet in G [m]. Not a setting (the follower's G starts
+    /// with the feet on the ground at 0), so a configuration leaves it at 0.
+    #[serde(skip)]
     pub ground_height: f64,
 }
 

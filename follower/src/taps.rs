@@ -17,6 +17,7 @@
 //! paper leaves the bounds implicit; without them the recovery branch would run both off).
 
 use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
 use tandem_shared::robot::LEG_COUNT;
 
 /// Legs in the order that walks the stance polygon counter-clockwise seen from above: FL, RL, RR,
@@ -59,9 +60,14 @@ pub fn margin(vertices: &[Vector2<f64>; LEG_COUNT], point: &Vector2<f64>) -> f64
     if inside { distance } else { -distance }
 }
 
-/// Parameters of Algorithm 1.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Parameters of Algorithm 1; the follower's `[taps]` configuration. The nominal period and
+/// height, where the algorithm starts and returns to, are the gait's and the control's
+/// ([`Nominal`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TapsParams {
+    /// Adapt the period and height; off, they stay nominal and only the margin is measured.
+    pub enabled: bool,
     /// h_min [m]: below it the gait slows at once and the base drops to its lowest.
     pub margin_min_m: f64,
     /// h_nom [m]: below it the gait slows and the base lowers gradually.
@@ -74,14 +80,19 @@ pub struct TapsParams {
     pub height_fall_mps: f64,
     /// γ⁺: rate at which it rises back [m/s].
     pub height_rise_mps: f64,
-    /// The gait period when stable [s].
-    pub period_nominal_s: f64,
     /// t_g,max [s].
     pub period_max_s: f64,
-    /// The base height when stable [m].
-    pub height_nominal_m: f64,
     /// (r_b,d^z)_min [m].
     pub height_min_m: f64,
+}
+
+/// The gait period and base height of a stable robot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Nominal {
+    /// t_g,nominal [s].
+    pub period_s: f64,
+    /// (r_b,d^z)_nominal [m].
+    pub height_m: f64,
 }
 
 /// Which branch of Algorithm 1 ran.
@@ -112,17 +123,19 @@ pub struct TapsState {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Taps {
     params: TapsParams,
+    nominal: Nominal,
     state: TapsState,
 }
 
 impl Taps {
     /// Starts stable: nominal period and height.
-    pub fn new(params: TapsParams) -> Self {
+    pub fn new(params: TapsParams, nominal: Nominal) -> Self {
         Self {
             params,
+            nominal,
             state: TapsState {
-                period_s: params.period_nominal_s,
-                height_m: params.height_nominal_m,
+                period_s: nominal.period_s,
+                height_m: nominal.height_m,
                 margin_m: 0.0,
                 branch: TapsBranch::Stable,
             },
@@ -140,6 +153,9 @@ impl Taps {
         let s = &mut self.state;
         let margin = if margin_m.is_finite() { margin_m } else { f64::NEG_INFINITY };
         s.margin_m = margin_m;
+        if !p.enabled {
+            return &self.state;
+        }
         if margin < p.margin_min_m {
             s.branch = TapsBranch::Unstable;
             s.period_s = p.period_max_s;
@@ -153,8 +169,8 @@ impl Taps {
             s.period_s -= p.period_fall * dt;
             s.height_m += p.height_rise_mps * dt;
         }
-        s.period_s = s.period_s.clamp(p.period_nominal_s, p.period_max_s);
-        s.height_m = s.height_m.clamp(p.height_min_m, p.height_nominal_m);
+        s.period_s = s.period_s.clamp(self.nominal.period_s, p.period_max_s);
+        s.height_m = s.height_m.clamp(p.height_min_m, self.nominal.height_m);
         &self.state
     }
 }
@@ -171,18 +187,19 @@ mod tests {
 
     fn params() -> TapsParams {
         TapsParams {
+            enabled: true,
             margin_min_m: 0.01,
             margin_nominal_m: 0.03,
             period_rise: 0.5,
             period_fall: 0.25,
             height_fall_mps: 0.2,
             height_rise_mps: 0.05,
-            period_nominal_s: 0.3,
             period_max_s: 0.45,
-            height_nominal_m: 0.3,
             height_min_m: 0.22,
         }
     }
+
+    const NOMINAL: Nominal = Nominal { period_s: 0.3, height_m: 0.3 };
 
     #[test]
     fn the_margin_of_a_square_stance_is_the_closed_form() {
@@ -215,7 +232,7 @@ mod tests {
     #[test]
     fn algorithm_1_slows_and_lowers_while_unstable_and_recovers_within_its_bounds() {
         let p = params();
-        let mut taps = Taps::new(p);
+        let mut taps = Taps::new(p, NOMINAL);
         let dt = 0.002;
         taps.update(0.0, false, dt);
         assert_eq!(taps.state().branch, TapsBranch::Unstable);
@@ -242,12 +259,23 @@ mod tests {
         }
         assert_eq!(
             (taps.state().period_s, taps.state().height_m),
-            (p.period_nominal_s, p.height_nominal_m)
+            (NOMINAL.period_s, NOMINAL.height_m)
         );
         // A reach-limited footstep counts as marginal even with a good margin; NaN as unstable.
         taps.update(0.05, true, dt);
         assert_eq!(taps.state().branch, TapsBranch::Marginal);
         taps.update(f64::NAN, false, dt);
         assert_eq!(taps.state().branch, TapsBranch::Unstable);
+    }
+
+    #[test]
+    fn disabled_it_measures_the_margin_and_keeps_the_nominal_period_and_height() {
+        let mut taps = Taps::new(TapsParams { enabled: false, ..params() }, NOMINAL);
+        for margin in [-0.1, 0.0, 0.02, f64::NAN, 0.05] {
+            let state = *taps.update(margin, true, 0.002);
+            assert_eq!((state.period_s, state.height_m), (NOMINAL.period_s, NOMINAL.height_m));
+            assert_eq!(state.branch, TapsBranch::Stable);
+            assert!(state.margin_m == margin || margin.is_nan() && state.margin_m.is_nan());
+        }
     }
 }
