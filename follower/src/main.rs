@@ -58,6 +58,7 @@ fn main() -> ExitCode {
 /// Exit 0 after a clean stop, 2 for bad arguments or configuration, 3 when the run failed.
 fn run(args: &RunArgs) -> ExitCode {
     let setup = || -> anyhow::Result<_> {
+        tandem_shared::transport::log_from_env()?;
         let config = args.follower_config()?;
         let options = args.runtime_options()?;
         let shutdown = tandem_shared::recorder::shutdown_flag()?;

@@ -125,3 +125,32 @@ fn bad_arguments_exit_2_and_say_which() {
         assert!(out.stdout.is_empty(), "{args:?} printed to stdout");
     }
 }
+
+/// With `RUST_LOG` set, Zenoh's own log goes to standard error and standard output stays empty;
+/// a filter that does not parse is named, and the run does not start (exit 2).
+#[test]
+fn rust_log_shows_zenohs_log_on_stderr_and_a_bad_filter_exits_2() {
+    let bin = env!("CARGO_BIN_EXE_tandem-follower");
+    let bad = Command::new(bin).arg("run").env("RUST_LOG", "zenoh=loudest").output().unwrap();
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("RUST_LOG 'zenoh=loudest'"), "{stderr}");
+
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let child = Command::new(bin)
+        .args(["run", "--team", "log-test", "--listen", &format!("tcp/127.0.0.1:{port}")])
+        .env("RUST_LOG", "zenoh=info")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // No robot answers; the follower waits for one until SIGINT.
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    let signalled = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(signalled.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains(" INFO ") && stderr.contains("zenoh"), "{stderr}");
+    assert!(out.stdout.is_empty(), "{}", String::from_utf8_lossy(&out.stdout));
+}

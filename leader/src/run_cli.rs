@@ -157,6 +157,7 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
             duration_s: args.duration_s,
             status_line: !args.quiet,
         };
+        tandem_shared::transport::log_from_env()?;
         let shutdown = tandem_shared::recorder::shutdown_flag()?;
         Ok((source(&args, limits)?, options, shutdown))
     };

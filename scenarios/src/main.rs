@@ -66,6 +66,9 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    if let Err(e) = tandem_shared::transport::log_from_env() {
+        return fail(2, &e);
+    }
     match Cli::parse().command {
         Command::Run { file, out, backend, seed, distributed, wait, base_port, tls } => {
             let scenario =

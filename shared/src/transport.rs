@@ -27,6 +27,25 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
 
+/// Zenoh's own log on standard error, filtered as the `RUST_LOG` variable says
+/// (`RUST_LOG=zenoh=info` shows links opening and closing, `zenoh=debug` why a peer was
+/// refused); standard output stays the program's. Nothing when the variable is unset; a filter
+/// that does not parse is an error naming it.
+pub fn log_from_env() -> Result<(), TransportError> {
+    let Some(directives) = std::env::var_os("RUST_LOG") else { return Ok(()) };
+    let directives = directives.to_string_lossy();
+    let filter = tracing_subscriber::EnvFilter::try_new(&*directives)
+        .map_err(|e| TransportError::Log(format!("RUST_LOG '{directives}': {e}")))?;
+    // Colours only on a terminal, not in a log file; a second call keeps the first subscriber.
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_thread_names(true)
+        .try_init();
+    Ok(())
+}
+
 /// Why the transport could not be set up or used.
 #[derive(Debug, thiserror::Error)]
 pub enum TransportError {
@@ -60,6 +79,9 @@ pub enum TransportError {
     /// Zenoh refused the configuration or failed.
     #[error("zenoh: {0}")]
     Zenoh(String),
+    /// A `RUST_LOG` filter that does not parse.
+    #[error("{0}")]
+    Log(String),
 }
 
 fn zenoh_error(error: impl std::fmt::Display) -> TransportError {
