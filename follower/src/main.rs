@@ -40,6 +40,16 @@ struct ModelArgs {
 }
 
 fn main() -> ExitCode {
+    use tandem_shared::transport::{FOLLOWER_RUNTIME, RUNTIME_ENV};
+    // Zenoh reads its runtime's shape once, from the environment; a user's setting wins.
+    if std::env::var_os(RUNTIME_ENV).is_none() {
+        // SAFETY: nothing else runs yet (no thread is started before this line), so nothing
+        // reads the environment while it changes.
+        #[allow(unsafe_code)]
+        unsafe {
+            std::env::set_var(RUNTIME_ENV, FOLLOWER_RUNTIME);
+        }
+    }
     match Cli::parse().command {
         Command::Model(args) => match model(&args) {
             Ok(json) => {

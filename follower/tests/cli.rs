@@ -1,4 +1,5 @@
-//! `tandem-follower model` end to end (design.md interface 1).
+//! `tandem-follower` end to end: `model` (design.md interface 1), and how `run` sets up its
+//! process (log, Zenoh runtime).
 
 use serde_json::Value;
 use std::process::{Command, Output};
@@ -153,4 +154,71 @@ fn rust_log_shows_zenohs_log_on_stderr_and_a_bad_filter_exits_2() {
     assert_eq!(out.status.code(), Some(0), "{stderr}");
     assert!(stderr.contains(" INFO ") && stderr.contains("zenoh"), "{stderr}");
     assert!(out.stdout.is_empty(), "{}", String::from_utf8_lossy(&out.stdout));
+}
+
+/// The names of the threads of a `tandem-follower run` with `ZENOH_RUNTIME` as `runtime` (unset
+/// for `None`), once a peer has connected to it (Zenoh starts its receive tasks then).
+#[cfg(target_os = "linux")]
+fn follower_threads(runtime: Option<&str>) -> Vec<String> {
+    use std::time::{Duration, Instant};
+    use tandem_shared::transport::{Node, RUNTIME_ENV, TransportConfig};
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut follower = Command::new(env!("CARGO_BIN_EXE_tandem-follower"));
+    match runtime {
+        Some(runtime) => follower.env(RUNTIME_ENV, runtime),
+        None => follower.env_remove(RUNTIME_ENV),
+    };
+    let mut child = follower
+        .args(["run", "--team", "runtime-test", "--listen", &endpoint])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let peer = |connect: Vec<String>| {
+        Node::open(&TransportConfig {
+            team: "runtime-test".into(),
+            listen: vec![],
+            connect,
+            tls: None,
+            commander: None,
+        })
+    };
+    // The follower may not listen yet: dial until it answers.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let node = loop {
+        let connected = peer(vec![endpoint.clone()]).ok().filter(|node| {
+            (0..100).any(|_| {
+                std::thread::sleep(Duration::from_millis(10));
+                node.peer_count() > 0
+            })
+        });
+        if let Some(node) = connected {
+            break node;
+        }
+        assert!(Instant::now() < deadline, "the follower never answered");
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    let tasks = std::fs::read_dir(format!("/proc/{}/task", child.id())).unwrap();
+    let names = tasks
+        .map(|task| std::fs::read_to_string(task.unwrap().path().join("comm")).unwrap())
+        .map(|name| name.trim().to_owned())
+        .collect();
+    drop(node);
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let _ = child.wait();
+    names
+}
+
+/// `run` has Zenoh read its links on the acceptor's runtime, with no receive runtime of its own
+/// (`tandem_shared::transport::FOLLOWER_RUNTIME`), unless `ZENOH_RUNTIME` says otherwise. (Thread
+/// names tell the runtimes apart, not their worker counts: blocking threads share the names.)
+#[cfg(target_os = "linux")]
+#[test]
+fn run_sets_zenohs_runtime_unless_zenoh_runtime_is_given() {
+    let ours = follower_threads(None);
+    assert!(ours.iter().any(|n| n == "acc-0"), "{ours:?}");
+    assert!(!ours.iter().any(|n| n.starts_with("rx-")), "{ours:?}");
+    let users = follower_threads(Some("(tx: (handover: app))"));
+    assert!(users.iter().any(|n| n == "rx-0"), "{users:?}");
+    assert!(!users.iter().any(|n| n.starts_with("tx-")), "{users:?}");
 }

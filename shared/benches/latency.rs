@@ -18,9 +18,11 @@
 //! - p50 and p99 over 10,000 commands paced at 500 Hz (one every 2 ms, one in flight), which
 //!   lets Zenoh's threads go idle between commands as they do in a real run; printed to stderr.
 //!
-//! And the paced measurement once more with the follower in its own process (this executable,
+//! And the paced measurement twice more with the follower in its own process (this executable,
 //! run again with `TANDEM_LATENCY_FOLLOWER` set), as the real programs run: each process has its
-//! own Zenoh runtime, so nothing is shared between the two ends but the kernel. The leader stamps
+//! own Zenoh runtime, so nothing is shared between the two ends but the kernel. The follower
+//! process runs first with Zenoh's default runtime, the baseline, then with the runtime
+//! `tandem-follower` sets ([`FOLLOWER_RUNTIME`], or `ZENOH_RUNTIME` when that is set). The leader stamps
 //! each command with the wall clock, which both processes read, and the follower reports the
 //! percentiles when the leader closes its stdin.
 //!
@@ -45,7 +47,9 @@ use tandem_shared::msg::Message;
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{Twist, TwistStamped, Vector3};
 use tandem_shared::msg::std_msgs::Header;
-use tandem_shared::transport::{Node, Publisher, Subscription, TransportConfig};
+use tandem_shared::transport::{
+    FOLLOWER_RUNTIME, Node, Publisher, RUNTIME_ENV, Subscription, TransportConfig,
+};
 
 const ROBOT: &str = "follower";
 /// The follower's limit on a command payload (its runtime's `MAX_LINK_BYTES`).
@@ -363,12 +367,18 @@ fn follower_process(endpoint: &str) {
 
 /// [`PACED_COMMANDS`] commands at [`PACED_PERIOD`] from this process to a follower process (this
 /// executable again): the leader and follower as separate processes, each with its own Zenoh
-/// runtime, as they run. Prints and returns p50 and p99.
-fn paced_across_processes() -> (Duration, Duration) {
+/// runtime, as they run; the follower's is `runtime` ([`RUNTIME_ENV`]), or Zenoh's default for
+/// `None`. Prints and returns p50 and p99.
+fn paced_across_processes(runtime: Option<&str>) -> (Duration, Duration) {
     use std::io::{BufRead, Write};
     use std::process::{Command, Stdio};
     let endpoint = format!("tcp/127.0.0.1:{}", loopback::free_port());
-    let mut child = Command::new(std::env::current_exe().expect("this executable"))
+    let mut follower = Command::new(std::env::current_exe().expect("this executable"));
+    match runtime {
+        Some(runtime) => follower.env(RUNTIME_ENV, runtime),
+        None => follower.env_remove(RUNTIME_ENV),
+    };
+    let mut child = follower
         .env(FOLLOWER_PROCESS, &endpoint)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
@@ -406,7 +416,8 @@ fn paced_across_processes() -> (Duration, Duration) {
     let [count, p50, p99, max] = figures[..] else { panic!("figures: {line}") };
     let ns = |n: i64| Duration::from_nanos(n.max(0) as u64);
     eprintln!(
-        "zenoh, two processes: {count} commands at {} Hz: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs, {} lost",
+        "zenoh, two processes, {} runtime: {count} commands at {} Hz: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs, {} lost",
+        runtime.unwrap_or("default"),
         1.0 / PACED_PERIOD.as_secs_f64(),
         ns(p50).as_secs_f64() * 1e6,
         ns(p99).as_secs_f64() * 1e6,
@@ -441,19 +452,25 @@ fn latency(c: &mut Criterion) {
     // should not spend 40 s on the paced sample.
     if std::env::args().any(|arg| arg == "--bench") {
         let (zenoh_p50, zenoh_p99) = paced("zenoh, tcp on loopback", &mut zenoh);
-        let (processes_p50, processes_p99) = paced_across_processes();
+        let (default_p50, default_p99) = paced_across_processes(None);
+        let follower_runtime = std::env::var(RUNTIME_ENV).ok();
+        let (processes_p50, processes_p99) =
+            paced_across_processes(Some(follower_runtime.as_deref().unwrap_or(FOLLOWER_RUNTIME)));
         let (reference_p50, reference_p99) = paced("sync_channel (reference)", &mut reference);
         let (tcp_p50, tcp_p99) = paced("plain tcp (reference)", &mut tcp);
         let ratio = |a: Duration, b: Duration| a.as_secs_f64() / b.as_secs_f64();
         eprintln!(
             "zenoh / sync_channel: p50 {:.1}x, p99 {:.1}x; zenoh / plain tcp: p50 {:.1}x, p99 {:.1}x; \
-             two processes / plain tcp: p50 {:.1}x, p99 {:.1}x",
+             two processes / plain tcp: p50 {:.1}x, p99 {:.1}x; two processes, the follower's \
+             runtime / the default: p50 {:.2}x, p99 {:.2}x",
             ratio(zenoh_p50, reference_p50),
             ratio(zenoh_p99, reference_p99),
             ratio(zenoh_p50, tcp_p50),
             ratio(zenoh_p99, tcp_p99),
             ratio(processes_p50, tcp_p50),
             ratio(processes_p99, tcp_p99),
+            ratio(processes_p50, default_p50),
+            ratio(processes_p99, default_p99),
         );
     }
     assert_eq!(zenoh.follower.malformed() + zenoh.leader.malformed(), 0, "a payload was refused");

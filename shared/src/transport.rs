@@ -27,6 +27,19 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
 
+/// The environment variable through which Zenoh takes its runtime's threads (a RON map).
+pub const RUNTIME_ENV: &str = "ZENOH_RUNTIME";
+
+/// The follower's Zenoh runtime, for [`RUNTIME_ENV`]: the receive tasks run on the acceptor's
+/// runtime, with two workers, as many as the receive runtime has by default.
+///
+/// A link the follower accepts (its leader's) is registered with the acceptor's I/O driver.
+/// With the default runtimes, a command's arrival wakes that driver's thread, which then wakes
+/// a receive worker to read it: two thread wake-ups where one will do. On the 2-core VM a
+/// wake-up costs tens of µs, so the default takes 126–175 µs p50 leader to follower, against
+/// 75–102 µs with this setting, measured alternately in the same session.
+pub const FOLLOWER_RUNTIME: &str = "(rx: (handover: acc), acc: (worker_threads: 2))";
+
 /// Zenoh's own log on standard error, filtered as the `RUST_LOG` variable says
 /// (`RUST_LOG=zenoh=info` shows links opening and closing, `zenoh=debug` why a peer was
 /// refused); standard output stays the program's. Nothing when the variable is unset; a filter
