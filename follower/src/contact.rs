@@ -67,8 +67,9 @@ impl Default for ContactParams {
             force_std_n: 10.0,
             // Weights 1 : 1 : 2 (inverse variances). On the ground P_z is only ½ (a foot at
             // z = 0 is as likely touching as hovering), so: a loaded low foot in mid-swing
-            // fuses to (½·1 + 2)/4 ≥ ½, an early touchdown, because the force weighs at least
-            // as much as the phase; an unloaded high foot in mid-stance fuses to 1/4 < ½, a
+            // fuses to (½·1 + 2)/4 ≥ ½, a contact (an early touchdown from
+            // `early_touchdown_after` on), because the force weighs at least as much as the
+            // phase; an unloaded high foot in mid-stance fuses to 1/4 < ½, a
             // lost contact, because the phase weighs less than height and force together.
             phase_model_variance: 0.1,
             height_measurement_variance: 0.1,

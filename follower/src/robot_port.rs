@@ -14,6 +14,7 @@
 
 use crate::port::{ImuReading, JointReadings, Sensors};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -162,35 +163,49 @@ enum Arrival {
 struct Pairing {
     joints: Option<JointState>,
     imu: Option<Imu>,
+    /// The newest stamp handed on as new sensors.
     last_stamp: Option<Time>,
+    /// A repeat waits in the queue: the control thread answers it once, so one is enough.
+    repeat_queued: Arc<AtomicBool>,
     dropped: u64,
     rejected: u64,
 }
 
 impl Pairing {
     /// Hands on a complete pair: new sensors, or a repeat of the newest; a pair is used once,
-    /// so a robot sending both messages again makes one repeat.
+    /// so a robot sending both messages again makes one repeat. Stamps compare as nanoseconds.
     fn offer(&mut self, sender: &SyncSender<Arrival>) {
         let (Some(joints), Some(imu)) = (&self.joints, &self.imu) else { return };
-        if joints.header.stamp != imu.header.stamp {
+        let stamp = joints.header.stamp;
+        if stamp.to_nanos() != imu.header.stamp.to_nanos() {
             return;
         }
-        let stamp = joints.header.stamp;
-        let arrival = match self.last_stamp {
-            Some(last) if stamp == last => Arrival::Repeat(stamp),
-            Some(last) if stamp.to_nanos() < last.to_nanos() => return,
-            _ => match sensors(joints, imu) {
-                Ok(sensors) => Arrival::Sensors(sensors),
-                Err(_) => {
-                    self.rejected += 1;
-                    return;
-                }
-            },
+        let last = self.last_stamp.map(Time::to_nanos);
+        if last.is_some_and(|last| stamp.to_nanos() < last) {
+            return;
+        }
+        if last == Some(stamp.to_nanos()) {
+            (self.joints, self.imu) = (None, None);
+            if !self.repeat_queued.swap(true, Ordering::AcqRel)
+                && sender.try_send(Arrival::Repeat(stamp)).is_err()
+            {
+                self.repeat_queued.store(false, Ordering::Release);
+            }
+            return;
+        }
+        let arrival = match sensors(joints, imu) {
+            Ok(sensors) => Arrival::Sensors(sensors),
+            Err(_) => {
+                self.rejected += 1;
+                return;
+            }
         };
-        (self.joints, self.imu, self.last_stamp) = (None, None, Some(stamp));
-        // A repeat that finds the queue full is not counted: the robot repeats until answered.
-        if let Err(TrySendError::Full(Arrival::Sensors(_))) = sender.try_send(arrival) {
-            self.dropped += 1;
+        (self.joints, self.imu) = (None, None);
+        match sender.try_send(arrival) {
+            Ok(()) => self.last_stamp = Some(stamp),
+            // Not taken, so not the newest: the robot's next sending of it is new sensors again.
+            Err(TrySendError::Full(_)) => self.dropped += 1,
+            Err(TrySendError::Disconnected(_)) => {}
         }
     }
 }
@@ -205,6 +220,8 @@ pub struct RobotClient {
     /// The stamp `command_message` answers, once one is sent.
     answered: Option<Time>,
     answers_repeated: u64,
+    /// Shared with [`Pairing`]: cleared when a repeat is taken from the queue.
+    repeat_queued: Arc<AtomicBool>,
     _subscriptions: [Subscription; 3],
 }
 
@@ -212,7 +229,11 @@ impl RobotClient {
     /// Subscribes to `robot`'s sensors and prepares its command publisher.
     pub fn new(node: &Node, robot: &str) -> Result<Self, TransportError> {
         let (sender, arrivals) = std::sync::mpsc::sync_channel(SENSOR_QUEUE);
-        let pairing = Arc::new(Mutex::new(Pairing::default()));
+        let repeat_queued = Arc::new(AtomicBool::new(false));
+        let pairing = Arc::new(Mutex::new(Pairing {
+            repeat_queued: Arc::clone(&repeat_queued),
+            ..Pairing::default()
+        }));
         let (p, s) = (Arc::clone(&pairing), sender.clone());
         let joints = node.subscribe::<JointState, _>(
             robot,
@@ -250,6 +271,7 @@ impl RobotClient {
             command_message: tandem_msgs::JointCommand::default(),
             answered: None,
             answers_repeated: 0,
+            repeat_queued,
             _subscriptions: [joints, imu, lidar],
         })
     }
@@ -263,11 +285,17 @@ impl RobotClient {
             let wait = deadline.saturating_duration_since(Instant::now());
             match self.arrivals.recv_timeout(wait) {
                 Ok(Arrival::Sensors(sensors)) => return Ok(Some(sensors)),
-                Ok(Arrival::Repeat(stamp)) if self.answered == Some(stamp) => {
-                    self.commands.put(&self.command_message)?;
-                    self.answers_repeated += 1;
+                Ok(Arrival::Repeat(stamp)) => {
+                    self.repeat_queued.store(false, Ordering::Release);
+                    if self.answered.map(Time::to_nanos) == Some(stamp.to_nanos()) {
+                        self.commands.put(&self.command_message)?;
+                        self.answers_repeated += 1;
+                    }
+                    // A robot repeating without end must not hold the caller past `timeout`.
+                    if Instant::now() >= deadline {
+                        return Ok(None);
+                    }
                 }
-                Ok(Arrival::Repeat(_)) => {}
                 Err(_) => return Ok(None),
             }
         }

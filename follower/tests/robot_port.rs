@@ -70,17 +70,7 @@ fn a_lost_answer_is_sent_again_when_the_robot_repeats_its_sensors() {
     let (robot_node, follower_node) = robot_and_follower();
     let mut client = RobotClient::new(&follower_node, "go2").unwrap();
     let mut robot = Robot::new(&robot_node);
-    let deadline = Instant::now() + Duration::from_secs(10);
-
-    // The first sensors, sent until the follower's subscriptions have reached the robot.
-    let sensors = loop {
-        robot.send(0.5);
-        if let Some(sensors) = client.next(Duration::from_millis(20)).unwrap() {
-            break sensors;
-        }
-        assert!(Instant::now() < deadline, "no sensors reached the follower");
-    };
-    assert_eq!(sensors.time_s, 0.5);
+    first_sensors(&mut robot, &mut client, 0.5);
     // The answer goes out while the robot has no command subscription: it is lost.
     let answer = JointCommand { kd: [2.5; 12], effort: [0.25; 12], ..JointCommand::OFF };
     client.send(0.5, &answer).unwrap();
@@ -92,6 +82,7 @@ fn a_lost_answer_is_sent_again_when_the_robot_repeats_its_sensors() {
             let _ = sender.try_send(m);
         })
         .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
     let received = loop {
         robot.send(0.5);
         // The repeat is answered inside `next`, which has no new sensors to give.
@@ -111,4 +102,57 @@ fn a_lost_answer_is_sent_again_when_the_robot_repeats_its_sensors() {
     robot.send(0.502);
     let newer = client.next(Duration::from_secs(2)).unwrap().expect("the newer sensors");
     assert_eq!(newer.time_s, 0.502);
+}
+
+/// The first sensors, sent until the follower's subscriptions have reached the robot.
+fn first_sensors(robot: &mut Robot, client: &mut RobotClient, time_s: f64) {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        robot.send(time_s);
+        if let Some(sensors) = client.next(Duration::from_millis(20)).unwrap() {
+            assert_eq!(sensors.time_s, time_s);
+            return;
+        }
+        assert!(Instant::now() < deadline, "no sensors reached the follower");
+    }
+}
+
+#[test]
+fn a_slow_control_thread_loses_no_sensors_to_repeats_or_a_full_queue() {
+    let (robot_node, follower_node) = robot_and_follower();
+    let mut client = RobotClient::new(&follower_node, "go2").unwrap();
+    let mut robot = Robot::new(&robot_node);
+    first_sensors(&mut robot, &mut client, 1.0);
+    client.send(1.0, &JointCommand::OFF).unwrap();
+    let settle = || std::thread::sleep(Duration::from_millis(200));
+
+    // While the control thread is busy, the robot repeats its sensors many times, more than
+    // the queue holds, then sends new ones: the repeats take one place, the new ones arrive.
+    for _ in 0..10 {
+        robot.send(1.0);
+    }
+    settle();
+    robot.send(1.002);
+    settle();
+    let newer = client.next(Duration::from_secs(1)).unwrap().expect("the new sensors");
+    assert_eq!(newer.time_s, 1.002);
+    assert_eq!(client.answers_repeated(), 1);
+
+    // A robot streaming faster than the thread takes them: what the full queue dropped is new
+    // again when the robot sends it again.
+    let stamps = [1.004, 1.006, 1.008, 1.010, 1.012, 1.014];
+    for time_s in stamps {
+        robot.send(time_s);
+    }
+    settle();
+    let mut taken = vec![];
+    while let Some(sensors) = client.next(Duration::from_millis(100)).unwrap() {
+        taken.push(sensors.time_s);
+    }
+    assert!(taken.len() < stamps.len(), "the queue held them all: {taken:?}");
+    assert_eq!(taken, stamps[..taken.len()]);
+    let dropped = stamps[stamps.len() - 1];
+    robot.send(dropped);
+    let again = client.next(Duration::from_secs(1)).unwrap().expect("the dropped sensors");
+    assert_eq!(again.time_s, dropped);
 }
