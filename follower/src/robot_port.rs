@@ -217,8 +217,8 @@ pub struct RobotClient {
     pairing: Arc<Mutex<Pairing>>,
     commands: Publisher<tandem_msgs::JointCommand>,
     command_message: tandem_msgs::JointCommand,
-    /// The stamp `command_message` answers, once one is sent.
-    answered: Option<Time>,
+    /// Whether `command_message` has been sent: then it answers its header's stamp.
+    answered: bool,
     answers_repeated: u64,
     /// Shared with [`Pairing`]: cleared when a repeat is taken from the queue.
     repeat_queued: Arc<AtomicBool>,
@@ -269,7 +269,7 @@ impl RobotClient {
             pairing,
             commands: node.publisher(robot, Topic::JointCommand)?,
             command_message: tandem_msgs::JointCommand::default(),
-            answered: None,
+            answered: false,
             answers_repeated: 0,
             repeat_queued,
             _subscriptions: [joints, imu, lidar],
@@ -287,7 +287,8 @@ impl RobotClient {
                 Ok(Arrival::Sensors(sensors)) => return Ok(Some(sensors)),
                 Ok(Arrival::Repeat(stamp)) => {
                     self.repeat_queued.store(false, Ordering::Release);
-                    if self.answered.map(Time::to_nanos) == Some(stamp.to_nanos()) {
+                    let answers = self.command_message.header.stamp.to_nanos() == stamp.to_nanos();
+                    if self.answered && answers {
                         self.commands.put(&self.command_message)?;
                         self.answers_repeated += 1;
                     }
@@ -314,7 +315,7 @@ impl RobotClient {
         self.command_message.effort = command.effort;
         self.command_message.kp = command.kp;
         self.command_message.kd = command.kd;
-        self.answered = Some(self.command_message.header.stamp);
+        self.answered = true;
         self.commands.put(&self.command_message)
     }
 

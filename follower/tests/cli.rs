@@ -1,6 +1,10 @@
 //! `tandem-follower` end to end: `model` (design.md interface 1), and how `run` sets up its
 //! process (log, Zenoh runtime).
 
+#[allow(dead_code)]
+#[path = "../../shared/tests/common/loopback.rs"]
+mod loopback;
+
 use serde_json::Value;
 use std::process::{Command, Output};
 use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
@@ -137,7 +141,7 @@ fn rust_log_shows_zenohs_log_on_stderr_and_a_bad_filter_exits_2() {
     assert_eq!(bad.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("RUST_LOG 'zenoh=loudest'"), "{stderr}");
 
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let port = loopback::free_port();
     let child = Command::new(bin)
         .args(["run", "--team", "log-test", "--listen", &format!("tcp/127.0.0.1:{port}")])
         .env("RUST_LOG", "zenoh=info")
@@ -162,7 +166,7 @@ fn rust_log_shows_zenohs_log_on_stderr_and_a_bad_filter_exits_2() {
 fn follower_threads(runtime: Option<&str>) -> Vec<String> {
     use std::time::{Duration, Instant};
     use tandem_shared::transport::{Node, RUNTIME_ENV, TransportConfig};
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let port = loopback::free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut follower = Command::new(env!("CARGO_BIN_EXE_tandem-follower"));
     match runtime {

@@ -3,6 +3,10 @@
 //! went out before the robot's command subscription had reached the follower is sent again,
 //! and the controller still runs once per stamp.
 
+#[allow(dead_code)]
+#[path = "../../shared/tests/common/loopback.rs"]
+mod loopback;
+
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tandem_follower::port::{ImuReading, JointReadings};
@@ -16,7 +20,7 @@ use tandem_shared::transport::{Node, Publisher, TransportConfig};
 
 /// The robot's node listening and the follower's dialling it, connected.
 fn robot_and_follower() -> (Node, Node) {
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let port = loopback::free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let open = |listen: Vec<String>, connect: Vec<String>| {
         Node::open(&TransportConfig {
