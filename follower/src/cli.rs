@@ -79,9 +79,15 @@ pub struct RunArgs {
     /// Directory with the team's certificates (`tandem-leader pki`): ca.pem, NAME.pem, NAME.key.
     #[arg(long, value_name = "DIR")]
     pub tls_dir: Option<std::path::PathBuf>,
-    /// The paired leader's certificate name: only it may command this robot (needs --tls-dir).
+    /// The paired leader's certificate name: only it may command this robot (required with
+    /// --tls-dir, and only possible with it).
     #[arg(long, value_name = "NAME")]
     pub leader: Option<String>,
+    /// With --tls-dir: the certificate name of the program that serves this robot over Zenoh
+    /// (the simulator, `sim` in `tandem-scenarios run --distributed --tls`); only it may send
+    /// the robot's sensors. Without it, no peer may.
+    #[arg(long, value_name = "NAME", requires = "tls_dir")]
+    pub bridge: Option<String>,
     /// A configuration file over the defaults (`follower/follower.default.toml` documents every key).
     #[arg(long, value_name = "FILE")]
     pub config: Option<std::path::PathBuf>,
@@ -91,6 +97,10 @@ pub struct RunArgs {
     /// Record the run's telemetry to this MCAP file.
     #[arg(long, value_name = "FILE")]
     pub record: Option<std::path::PathBuf>,
+    /// With --record: record the sensors and the joint command of every N-th control tick
+    /// (1: every tick, what a replay needs; 0: none).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub record_every: u64,
     /// Stop after this long on the robot's clock [s]; run until SIGINT otherwise.
     #[arg(long, value_name = "SECONDS")]
     pub duration_s: Option<f64>,
@@ -123,21 +133,51 @@ impl RunArgs {
         if self.duration_s.is_some_and(|d| !(d.is_finite() && d > 0.0)) {
             anyhow::bail!("--duration-s: expected a positive number of seconds");
         }
-        let tls = self.tls_dir.as_ref().map(|dir| tandem_shared::pki::node_files(dir, &self.name));
+        use tandem_shared::transport::{Access, Pairing};
+        // A folder holding the CA key, another node's key, or a key others may read is refused.
+        let tls = match &self.tls_dir {
+            Some(dir) => Some(tandem_shared::pki::check_node_dir(dir, &self.name)?),
+            None => None,
+        };
+        match (&self.tls_dir, &self.leader) {
+            (Some(_), None) => anyhow::bail!(
+                "--tls-dir needs --leader NAME: over TLS the follower obeys only its paired leader"
+            ),
+            (None, Some(_)) => anyhow::bail!(
+                "--leader needs --tls-dir: the leader is known by its certificate, which plain TCP does not carry"
+            ),
+            _ => {}
+        }
+        let access = self.leader.as_ref().map(|leader| Access {
+            me: self.name.clone(),
+            pairings: vec![Pairing {
+                follower: self.name.clone(),
+                leader: leader.clone(),
+                bridge: self.bridge.clone(),
+                drives: None,
+            }],
+        });
         let transport = TransportConfig {
             team: self.team.clone(),
             listen: self.listen.clone(),
             connect: self.connect.clone(),
             tls,
-            commander: self.leader.clone().map(|leader| (self.name.clone(), leader)),
+            access,
         };
         // Checked now, for a clear message before anything starts.
         transport.zenoh_config()?;
+        if let Some(path) = self.record.as_ref().filter(|path| path.exists()) {
+            anyhow::bail!(
+                "--record {}: the file exists; refusing to overwrite a recording",
+                path.display()
+            );
+        }
         Ok(crate::runtime::RuntimeOptions {
             robot: self.name.clone(),
             transport,
             record: self.record.clone(),
             duration_s: self.duration_s,
+            record_every: self.record_every,
         })
     }
 }

@@ -71,7 +71,9 @@ fn run(args: &RunArgs) -> ExitCode {
         tandem_shared::transport::log_from_env()?;
         let config = args.follower_config()?;
         let options = args.runtime_options()?;
-        let shutdown = tandem_shared::recorder::shutdown_flag()?;
+        // Every signal only asks to stop: the run's last step damps the robot, and a second
+        // Ctrl-C must not skip it.
+        let shutdown = tandem_shared::recorder::stop_flag()?;
         Ok((config, options, shutdown))
     };
     let (config, options, shutdown) = match setup() {
@@ -91,19 +93,27 @@ fn run(args: &RunArgs) -> ExitCode {
         Ok(report) => {
             eprintln!(
                 "tandem-follower: stopped at {:.3} s after {} ticks ({} fallbacks); leader: {} \
-                 commands taken, {} stale, {} out of order, {} heartbeats ({} missed); {} rejected \
-                 from other peers; {} malformed; {} LiDAR clouds; {} answers repeated to the robot",
+                 commands taken, {} stale, {} out of order, {} stamped ahead, {} heartbeats ({} missed, \
+                 {} stamped ahead, {} leader sessions); {} rejected from other peers; {} malformed; \
+                 {} LiDAR clouds ({} dropped); {} sensor sets refused; {} robot clock resets; {} \
+                 answers repeated to the robot",
                 report.time_s,
                 report.ticks,
                 report.fallbacks,
                 report.link.commands_accepted,
                 report.link.commands_stale,
                 report.link.commands_out_of_order,
+                report.link.commands_future,
                 report.link.heartbeats_received,
                 report.link.heartbeats_missed,
+                report.link.heartbeats_future,
+                report.link.leader_sessions,
                 report.rejected,
                 report.malformed,
                 report.clouds,
+                report.clouds_dropped,
+                report.sensors_refused,
+                report.robot_clock_resets,
                 report.answers_repeated
             );
             ExitCode::SUCCESS

@@ -10,7 +10,13 @@
 //! before the robot's command subscription has reached the follower (Zenoh sends a put only to
 //! the subscribers it knows). The follower therefore runs the controller once per stamp, and
 //! answers a repeat of the sensors it last answered by sending the same answer again
-//! ([`RobotClient::next`]); older stamps are dropped.
+//! ([`RobotClient::next`]).
+//!
+//! The robot's stamps are the follower's clock, so the port guards them: a set stamped behind
+//! the newest, or more than [`MAX_SENSOR_LEAP_S`] ahead of it, is refused and counted, until
+//! [`CLOCK_CHANGE_AFTER`] sets in a row agree that the robot's clock changed (a restarted
+//! simulator); then the port takes the new clock. Clouds wait in a one-place slot: a tick takes
+//! the newest, and one replaced unseen is counted as dropped.
 
 use crate::port::{ImuReading, JointReadings, Sensors};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -137,9 +143,23 @@ const SENSOR_QUEUE: usize = 4;
 /// Largest LiDAR cloud taken: 100,000 points of 16 bytes, with room for the header.
 const MAX_CLOUD_BYTES: usize = 1_700_000;
 
-/// Clouds waiting for the control thread; a newer one is worth more than an old one, so the
-/// port drops beyond it.
-const CLOUD_QUEUE: usize = 2;
+/// How far a sensor set may be stamped ahead of the newest one taken [s]. A real robot sends
+/// every 2 ms and a simulator in lock-step one step ahead, so a leap of a second is a forged or
+/// broken stamp: taken, it would make every honest set "older" and dropped.
+pub const MAX_SENSOR_LEAP_S: f64 = 1.0;
+
+/// Sensor sets in a row that must agree before the port believes the robot's clock changed: a
+/// leap ahead beyond [`MAX_SENSOR_LEAP_S`], or a step back (a restarted robot or simulator).
+/// In lock-step the simulator repeats unanswered sensors every 100 ms, so this is half a second
+/// there; on a Go2 at 500 Hz, 10 ms.
+pub const CLOCK_CHANGE_AFTER: u32 = 5;
+
+/// Times the damping that ends a run is sent again after the first ([`RobotClient::damp`]).
+pub const DAMPING_REPEATS: usize = 5;
+
+/// How long [`RobotClient::damp`] waits for sensors to answer before sending again: a few
+/// control periods.
+pub const DAMPING_WAIT: Duration = Duration::from_millis(10);
 
 /// A LiDAR cloud in the LiDAR's frame and its time on the robot's clock.
 pub struct Cloud {
@@ -147,6 +167,21 @@ pub struct Cloud {
     pub time_s: f64,
     /// The points [m].
     pub points: Vec<[f32; 3]>,
+}
+
+/// The newest cloud, waiting for the control thread: one tick uses one cloud, the newest, so a
+/// newer one replaces it and the older is counted as dropped (a flood of clouds costs the tick
+/// nothing).
+#[derive(Default)]
+struct CloudSlot {
+    cloud: Option<Cloud>,
+    dropped: u64,
+}
+
+impl CloudSlot {
+    fn put(&mut self, cloud: Cloud) {
+        self.dropped += u64::from(self.cloud.replace(cloud).is_some());
+    }
 }
 
 /// What the port's subscriptions hand the control thread.
@@ -167,8 +202,10 @@ struct Pairing {
     last_stamp: Option<Time>,
     /// A repeat waits in the queue: the control thread answers it once, so one is enough.
     repeat_queued: Arc<AtomicBool>,
+    /// Sets in a row stamped beyond [`MAX_SENSOR_LEAP_S`] ahead, or behind, the newest.
+    off_clock_streak: u32,
     dropped: u64,
-    rejected: u64,
+    refused: u64,
 }
 
 impl Pairing {
@@ -181,9 +218,24 @@ impl Pairing {
             return;
         }
         let last = self.last_stamp.map(Time::to_nanos);
-        if last.is_some_and(|last| stamp.to_nanos() < last) {
-            return;
+        let leap_ns = (MAX_SENSOR_LEAP_S * 1e9) as i128;
+        let off_clock = last.is_some_and(|last| {
+            let step = i128::from(stamp.to_nanos()) - i128::from(last);
+            step < 0 || step > leap_ns
+        });
+        if off_clock {
+            self.off_clock_streak += 1;
+            if self.off_clock_streak < CLOCK_CHANGE_AFTER {
+                (self.joints, self.imu) = (None, None);
+                self.refused += 1;
+                return;
+            }
+            // The robot's clock did change: its sets agree. Take them from here on; the
+            // control thread sees its time step back (or ahead) and says so.
+            self.last_stamp = None;
         }
+        self.off_clock_streak = 0;
+        let last = self.last_stamp.map(Time::to_nanos);
         if last == Some(stamp.to_nanos()) {
             (self.joints, self.imu) = (None, None);
             if !self.repeat_queued.swap(true, Ordering::AcqRel)
@@ -196,7 +248,7 @@ impl Pairing {
         let arrival = match sensors(joints, imu) {
             Ok(sensors) => Arrival::Sensors(sensors),
             Err(_) => {
-                self.rejected += 1;
+                self.refused += 1;
                 return;
             }
         };
@@ -213,9 +265,11 @@ impl Pairing {
 /// The follower's side of the robot port over Zenoh.
 pub struct RobotClient {
     arrivals: Receiver<Arrival>,
-    clouds: Receiver<Cloud>,
+    clouds: Arc<Mutex<CloudSlot>>,
     pairing: Arc<Mutex<Pairing>>,
     commands: Publisher<tandem_msgs::JointCommand>,
+    /// The same key, for the damping that ends a run: never dropped for congestion.
+    last_commands: Publisher<tandem_msgs::JointCommand>,
     command_message: tandem_msgs::JointCommand,
     /// Whether `command_message` has been sent: then it answers its header's stamp.
     answered: bool,
@@ -253,14 +307,17 @@ impl RobotClient {
                 pairing.offer(&sender);
             }
         })?;
-        let (cloud_sender, clouds) = std::sync::mpsc::sync_channel(CLOUD_QUEUE);
+        let clouds = Arc::new(Mutex::new(CloudSlot::default()));
+        let slot = Arc::clone(&clouds);
         let lidar =
             node.subscribe::<PointCloud2, _>(robot, Topic::Lidar, MAX_CLOUD_BYTES, move |m| {
                 // A cloud whose layout has no x, y, z in float32 is not one the CBF can use.
                 if let Ok(points) = m.xyz() {
                     let cloud =
                         Cloud { time_s: m.header.stamp.to_seconds(), points: points.collect() };
-                    let _ = cloud_sender.try_send(cloud);
+                    if let Ok(mut slot) = slot.lock() {
+                        slot.put(cloud);
+                    }
                 }
             })?;
         Ok(Self {
@@ -268,6 +325,7 @@ impl RobotClient {
             clouds,
             pairing,
             commands: node.publisher(robot, Topic::JointCommand)?,
+            last_commands: node.reliable_publisher(robot, Topic::JointCommand)?,
             command_message: tandem_msgs::JointCommand::default(),
             answered: false,
             answers_repeated: 0,
@@ -302,13 +360,24 @@ impl RobotClient {
         }
     }
 
-    /// A LiDAR cloud that has arrived, if any (never waits).
+    /// The newest LiDAR cloud that has arrived since the last call, if any; never waits (a
+    /// cloud being delivered right now is taken at the next call).
     pub fn cloud(&self) -> Option<Cloud> {
-        self.clouds.try_recv().ok()
+        self.clouds.try_lock().ok().and_then(|mut slot| slot.cloud.take())
+    }
+
+    /// Clouds replaced by a newer one before the control thread took them.
+    pub fn clouds_dropped(&self) -> u64 {
+        self.clouds.lock().map_or(0, |slot| slot.dropped)
     }
 
     /// Sends `command`, answering the sensors stamped `time_s`.
     pub fn send(&mut self, time_s: f64, command: &JointCommand) -> Result<(), TransportError> {
+        self.set_command(time_s, command);
+        self.commands.put(&self.command_message)
+    }
+
+    fn set_command(&mut self, time_s: f64, command: &JointCommand) {
         self.command_message.header.stamp = Time::from_seconds(time_s);
         self.command_message.position = command.position;
         self.command_message.velocity = command.velocity;
@@ -316,7 +385,30 @@ impl RobotClient {
         self.command_message.kp = command.kp;
         self.command_message.kd = command.kd;
         self.answered = true;
-        self.commands.put(&self.command_message)
+    }
+
+    /// Leaves the robot in `damping`, the run's last command, whatever ended the run: sent
+    /// reliably ([`Node::reliable_publisher`]) answering the last sensors (`time_s`), then
+    /// [`DAMPING_REPEATS`] times more, answering each sensor set that arrives within
+    /// [`DAMPING_WAIT`] (a simulator in lock-step) or the last one again. A lost first put, or
+    /// a robot that had not yet seen it, then still ends in damping. Every put is tried; the
+    /// first error is returned.
+    pub fn damp(&mut self, time_s: f64, damping: &JointCommand) -> Result<(), TransportError> {
+        let mut result = self.send_reliably(time_s, damping);
+        for _ in 0..DAMPING_REPEATS {
+            let time_s = match self.next(DAMPING_WAIT) {
+                Ok(Some(sensors)) => sensors.time_s,
+                _ => self.command_message.header.stamp.to_seconds(),
+            };
+            let sent = self.send_reliably(time_s, damping);
+            result = result.and(sent);
+        }
+        result
+    }
+
+    fn send_reliably(&mut self, time_s: f64, command: &JointCommand) -> Result<(), TransportError> {
+        self.set_command(time_s, command);
+        self.last_commands.put(&self.command_message)
     }
 
     /// Answers sent again because the robot repeated its sensors.
@@ -324,10 +416,10 @@ impl RobotClient {
         self.answers_repeated
     }
 
-    /// Sensor sets dropped because the control thread was behind, and joint states rejected
-    /// as not tandem's 12 joints.
-    pub fn dropped_and_rejected(&self) -> (u64, u64) {
-        self.pairing.lock().map_or((0, 0), |p| (p.dropped, p.rejected))
+    /// Sensor sets dropped because the control thread was behind, and sets refused: not
+    /// tandem's 12 joints, or stamped off the robot's clock ([`MAX_SENSOR_LEAP_S`]).
+    pub fn dropped_and_refused(&self) -> (u64, u64) {
+        self.pairing.lock().map_or((0, 0), |p| (p.dropped, p.refused))
     }
 }
 

@@ -16,8 +16,15 @@
 //!   The telemetry thread also reads, once a second, how many commands Zenoh's access control
 //!   rejected (a peer with a valid certificate of another name): a local query, kept off the
 //!   control thread.
-//! - On shutdown (the flag, e.g. from SIGINT) the robot is sent a damping command, the safe
-//!   state a Go2 keeps until it is commanded again.
+//! - However the loop ends (the flag, set by every SIGINT or SIGTERM without ever exiting
+//!   the process; the duration; an error; a panic in the tick), the robot is sent a damping
+//!   command, the safe state a Go2 keeps until it is commanded again: reliably, and repeated
+//!   for a few periods ([`RobotClient::damp`]); only then does the error or panic go on.
+//! - Time that no peer steers: liveness and command age run on the robot's clock, which only
+//!   the robot's bridge may publish (the transport's access control), and the port refuses
+//!   sensor sets stamped off that clock. A clock that goes backwards (a restarted simulator) is
+//!   taken after a few sets that agree, counted, and the leader link forgets its old times.
+//! - At most one LiDAR cloud per tick, the newest; older ones are dropped and counted.
 //! - The tick itself allocates nothing (`scenarios/tests/follower.rs` proves it); around it,
 //!   this loop copies the joint command into Zenoh's buffer when it sends it, and a LiDAR cloud
 //!   arrives as a decoded `Vec` from Zenoh's thread. Neither waits.
@@ -25,21 +32,22 @@
 use crate::config::FollowerConfig;
 use crate::controller::{Follower, FollowerError, FollowerStatus};
 use crate::model::RobotModel;
-use crate::port::{Controller, LeaderInput, Telemetry};
-use crate::robot_port::{RobotClient, vector3};
+use crate::port::{Controller, LeaderInput, Sensors, Telemetry};
+use crate::robot_port::{RobotClient, imu, joint_command_message, joint_state, vector3};
 use nalgebra::Vector3;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tandem_shared::command::{JointCommand, VelocityCommand};
 use tandem_shared::keys::Topic;
-use tandem_shared::link::{LinkCounts, LinkMonitor};
+use tandem_shared::link::{CommandVerdict, LinkCounts, LinkMonitor};
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{Twist, TwistStamped, Wrench, WrenchStamped};
+use tandem_shared::msg::sensor_msgs::{Imu, JointState};
 use tandem_shared::msg::std_msgs::Header;
-use tandem_shared::msg::tandem_msgs::{self, CbfState, GaitState, Heartbeat};
+use tandem_shared::msg::tandem_msgs::{self, CbfState, CommandReceived, GaitState, Heartbeat};
 use tandem_shared::recorder::{
     Channel, RecorderError, RecorderHandle, RecorderOptions, RecorderThread,
 };
@@ -75,10 +83,12 @@ pub struct RuntimeOptions {
     pub record: Option<PathBuf>,
     /// Stop after this long on the robot's clock (a scripted trial); forever when `None` [s].
     pub duration_s: Option<f64>,
+    /// Record the sensors and joint command of every this-many-th tick (1: all; 0: none).
+    pub record_every: u64,
 }
 
 /// What a run did, for the exit message.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RunReport {
     /// Control ticks run.
     pub ticks: u64,
@@ -88,12 +98,18 @@ pub struct RunReport {
     pub link: LinkCounts,
     /// Payloads that did not decode.
     pub malformed: u64,
-    /// Commands from a peer that may not command this follower, rejected by access control.
+    /// Puts and deletes refused by access control (another certificate's name, a wildcard key).
     pub rejected: u64,
     /// Telemetry snapshots dropped because the telemetry thread was behind.
     pub telemetry_dropped: u64,
     /// LiDAR clouds handed to the CBF.
     pub clouds: u64,
+    /// LiDAR clouds dropped unused (a newer one came within the tick).
+    pub clouds_dropped: u64,
+    /// Sensor sets refused (off the robot's clock, or not tandem's 12 joints).
+    pub sensors_refused: u64,
+    /// Times the robot's clock went backwards.
+    pub robot_clock_resets: u64,
     /// Answers sent again because the robot repeated its sensors (a lost joint command).
     pub answers_repeated: u64,
     /// Robot time at the end [s].
@@ -111,15 +127,37 @@ pub struct LeaderLink {
     _subscriptions: [Subscription; 2],
 }
 
+/// What the leader link records, from Zenoh's callbacks: every command with what was done with
+/// it, and every heartbeat, each at its arrival on the robot's clock.
+pub struct LinkRecording {
+    handle: RecorderHandle,
+    commands: Channel<CommandReceived>,
+    heartbeats: Channel<Heartbeat>,
+}
+
+/// A robot-clock time as a recording's nanoseconds (0 before the first tick).
+fn log_time_ns(time_s: f64) -> u64 {
+    (time_s * 1e9).max(0.0) as u64
+}
+
 impl LeaderLink {
-    /// Subscribes to `robot`'s heartbeats (echoing each) and velocity commands.
-    pub fn new(node: &Node, robot: &str, config: &FollowerConfig) -> Result<Self, TransportError> {
+    /// Subscribes to `robot`'s heartbeats (echoing each) and velocity commands, recording both
+    /// when `recording` is given.
+    pub fn new(
+        node: &Node,
+        robot: &str,
+        config: &FollowerConfig,
+        recording: Option<LinkRecording>,
+    ) -> Result<Self, TransportError> {
         let monitor = Arc::new(Mutex::new(LinkMonitor::new(
             config.link.heartbeat_timeout_s,
             config.control.command_timeout_s,
         )));
         let clock = Arc::new(AtomicU64::new(f64::NEG_INFINITY.to_bits()));
         let mut echo: Publisher<Heartbeat> = node.publisher(robot, Topic::HeartbeatEcho)?;
+        // Each callback records through a handle of its own (a handle's buffers are its own).
+        let heartbeat_recording =
+            recording.as_ref().map(|r| (r.handle.clone(), r.heartbeats.clone()));
         let (m, c) = (Arc::clone(&monitor), Arc::clone(&clock));
         let heartbeats =
             node.subscribe::<Heartbeat, _>(robot, Topic::Heartbeat, MAX_LINK_BYTES, move |beat| {
@@ -128,7 +166,11 @@ impl LeaderLink {
                 let now = f64::from_bits(c.load(Ordering::Relaxed));
                 if let Ok(mut monitor) = m.lock() {
                     let sent = beat.header.stamp.to_seconds();
-                    monitor.on_heartbeat(now, sent, beat.sequence, beat.round_trip_s);
+                    monitor.on_heartbeat(now, sent, beat.sequence, beat.round_trip_s, beat.session);
+                }
+                if let Some((handle, channel)) = &heartbeat_recording {
+                    // A full or failed recording counts its drops; the link goes on.
+                    let _ = handle.write(channel, log_time_ns(now), &beat);
                 }
             })?;
         let (m, c) = (Arc::clone(&monitor), Arc::clone(&clock));
@@ -136,8 +178,27 @@ impl LeaderLink {
             node.subscribe::<TwistStamped, _>(robot, Topic::CmdVel, MAX_LINK_BYTES, move |cmd| {
                 let now = f64::from_bits(c.load(Ordering::Relaxed));
                 let command = VelocityCommand::from_twist(&cmd.twist);
-                if let Ok(mut monitor) = m.lock() {
-                    monitor.on_command(now, cmd.header.stamp.to_seconds(), command);
+                let sent_s = cmd.header.stamp.to_seconds();
+                let Ok(verdict) =
+                    m.lock().map(|mut monitor| monitor.on_command(now, sent_s, command))
+                else {
+                    return;
+                };
+                if let Some(r) = &recording {
+                    let received = CommandReceived {
+                        header: Header::new(Time::from_seconds(now.max(0.0)), ""),
+                        sent_s,
+                        vx: command.vx,
+                        vy: command.vy,
+                        yaw_rate: command.yaw_rate,
+                        verdict: match verdict {
+                            CommandVerdict::Accepted => CommandReceived::VERDICT_ACCEPTED,
+                            CommandVerdict::Stale => CommandReceived::VERDICT_STALE,
+                            CommandVerdict::OutOfOrder => CommandReceived::VERDICT_OUT_OF_ORDER,
+                            CommandVerdict::Future => CommandReceived::VERDICT_FUTURE,
+                        },
+                    };
+                    let _ = r.handle.write(&r.commands, log_time_ns(now), &received);
                 }
             })?;
         Ok(Self { monitor, clock, _subscriptions: [heartbeats, commands] })
@@ -152,6 +213,13 @@ impl LeaderLink {
             .command(time_s)
             .map_or(LeaderInput::NONE, |(command, age_s)| LeaderInput { command, age_s });
         (input, monitor.leader_alive(time_s))
+    }
+
+    /// The robot's clock went backwards ([`LinkMonitor::clock_reset`]).
+    pub fn clock_reset(&self) {
+        if let Ok(mut monitor) = self.monitor.lock() {
+            monitor.clock_reset();
+        }
     }
 
     /// Counters, latency and loss.
@@ -178,10 +246,14 @@ struct Snapshot {
     ticks_over_budget: u64,
     tick_mean_s: f64,
     tick_max_s: f64,
+    robot_clock_resets: u64,
+    sensors_refused: u64,
+    clouds_dropped: u64,
 }
 
-/// Telemetry snapshots waiting for the telemetry thread.
-const TELEMETRY_QUEUE: usize = 64;
+/// Telemetry snapshots and recorded ticks waiting for the telemetry thread: a second of ticks
+/// at 500 Hz.
+const TELEMETRY_QUEUE: usize = 512;
 
 /// How often the telemetry thread asks Zenoh for the count of rejected commands.
 const REJECTED_EVERY: Duration = Duration::from_secs(1);
@@ -200,8 +272,11 @@ struct TelemetrySink {
     rejected_read_at: Option<Instant>,
 }
 
-/// The run's MCAP file, written on the recorder's own thread and flushed every second, so that
-/// even a killed run leaves its complete chunks.
+/// The run's MCAP file, enough to reconstruct an incident: the telemetry, every command with
+/// what was done with it and every heartbeat ([`LinkRecording`]), and the sensors and joint
+/// commands of every [`RuntimeOptions::record_every`]-th tick. Written on the recorder's own
+/// thread, flushed and synced to disk every second, so that even a killed run or a power cut
+/// leaves its complete chunks; an existing file is never overwritten.
 struct Recording {
     thread: RecorderThread,
     handle: RecorderHandle,
@@ -210,27 +285,74 @@ struct Recording {
     twist: Channel<TwistStamped>,
     gait: Channel<GaitState>,
     cbf: Channel<CbfState>,
+    joint_states: Channel<JointState>,
+    imu: Channel<Imu>,
+    joint_command: Channel<tandem_msgs::JointCommand>,
+    commands: Channel<CommandReceived>,
+    heartbeats: Channel<Heartbeat>,
+}
+
+impl Recording {
+    fn open(path: &Path, robot: &str) -> Result<Self, RecorderError> {
+        let options = RecorderOptions { sync: true, create_new: true, ..Default::default() };
+        let thread = RecorderThread::spawn(path, options)?;
+        let handle = thread.handle();
+        let topic = |t: &str| format!("/{robot}/{t}");
+        Ok(Recording {
+            status: handle.channel(&topic("status"))?,
+            wrench: handle.channel(&topic("estimated_wrench"))?,
+            twist: handle.channel(&topic("base_twist"))?,
+            gait: handle.channel(&topic("gait_state"))?,
+            cbf: handle.channel(&topic("cbf_state"))?,
+            joint_states: handle.channel(&topic("joint_states"))?,
+            imu: handle.channel(&topic("imu"))?,
+            joint_command: handle.channel(&topic("joint_command"))?,
+            commands: handle.channel(&topic("cmd_vel_received"))?,
+            heartbeats: handle.channel(&topic("heartbeat"))?,
+            handle,
+            thread,
+        })
+    }
+
+    /// What the leader link's callbacks record through.
+    fn link(&self) -> LinkRecording {
+        LinkRecording {
+            handle: self.handle.clone(),
+            commands: self.commands.clone(),
+            heartbeats: self.heartbeats.clone(),
+        }
+    }
+
+    /// Records one tick's sensors and joint command.
+    fn tick(&self, tick: &TickSample) {
+        let t = log_time_ns(tick.time_s);
+        let _ = self.handle.write(
+            &self.joint_states,
+            t,
+            &joint_state(tick.time_s, &tick.sensors.joints),
+        );
+        let _ = self.handle.write(&self.imu, t, &imu(tick.time_s, &tick.sensors.imu));
+        let command = joint_command_message(tick.time_s, &tick.command);
+        let _ = self.handle.write(&self.joint_command, t, &command);
+    }
+}
+
+/// One tick's input and output, for the recording.
+#[derive(Debug, Clone, Copy)]
+struct TickSample {
+    time_s: f64,
+    sensors: Sensors,
+    command: JointCommand,
+}
+
+/// What the control thread hands the telemetry thread.
+enum Sample {
+    Snapshot(Snapshot),
+    Tick(TickSample),
 }
 
 impl TelemetrySink {
-    fn new(node: &Node, robot: &str, record: Option<&PathBuf>) -> Result<Self, RuntimeError> {
-        let recorder = match record {
-            None => None,
-            Some(path) => {
-                let thread = RecorderThread::spawn(path, RecorderOptions::default())?;
-                let handle = thread.handle();
-                let topic = |t: &str| format!("/{robot}/{t}");
-                Some(Recording {
-                    status: handle.channel(&topic("status"))?,
-                    wrench: handle.channel(&topic("estimated_wrench"))?,
-                    twist: handle.channel(&topic("base_twist"))?,
-                    gait: handle.channel(&topic("gait_state"))?,
-                    cbf: handle.channel(&topic("cbf_state"))?,
-                    handle,
-                    thread,
-                })
-            }
-        };
+    fn new(node: &Node, robot: &str, recorder: Option<Recording>) -> Result<Self, RuntimeError> {
         Ok(Self {
             status: node.publisher(robot, Topic::Status)?,
             wrench: node.publisher(robot, Topic::EstimatedWrench)?,
@@ -272,6 +394,14 @@ impl TelemetrySink {
             ticks_over_budget: s.ticks_over_budget,
             tick_mean_s: s.tick_mean_s,
             tick_max_s: s.tick_max_s,
+            recording_failed: self.recorder.as_ref().is_some_and(|r| r.handle.is_failed()),
+            recording_dropped: self.recorder.as_ref().map_or(0, |r| r.handle.dropped()),
+            commands_future: s.link.commands_future,
+            heartbeats_future: s.link.heartbeats_future,
+            leader_sessions: s.link.leader_sessions,
+            robot_clock_resets: s.robot_clock_resets,
+            sensors_refused: s.sensors_refused,
+            clouds_dropped: s.clouds_dropped,
         };
         let wrench = WrenchStamped {
             header: header("world"),
@@ -331,9 +461,16 @@ impl TelemetrySink {
         }
     }
 
-    fn run(mut self, snapshots: Receiver<Snapshot>) -> Result<(), RecorderError> {
-        for snapshot in snapshots {
-            self.publish(&snapshot);
+    fn run(mut self, samples: Receiver<Sample>) -> Result<(), RecorderError> {
+        for sample in samples {
+            match sample {
+                Sample::Snapshot(snapshot) => self.publish(&snapshot),
+                Sample::Tick(tick) => {
+                    if let Some(r) = &self.recorder {
+                        r.tick(&tick);
+                    }
+                }
+            }
         }
         if let Some(r) = self.recorder {
             r.thread.finish()?;
@@ -351,42 +488,104 @@ pub fn run(
 ) -> Result<RunReport, RuntimeError> {
     let mut follower = Follower::new(config.clone(), model)?;
     let node = Node::open(&options.transport)?;
-    let mut robot = RobotClient::new(&node, &options.robot)?;
-    let leader = LeaderLink::new(&node, &options.robot, &config)?;
-    let sink = TelemetrySink::new(&node, &options.robot, options.record.as_ref())?;
-    let (snapshots, receiver): (SyncSender<Snapshot>, _) =
+    // Everything that can fail before the robot port exists: a failure later is damped.
+    let recording = match &options.record {
+        Some(path) => Some(Recording::open(path, &options.robot)?),
+        None => None,
+    };
+    let link_recording = recording.as_ref().map(Recording::link);
+    let sink = TelemetrySink::new(&node, &options.robot, recording)?;
+    let (snapshots, receiver): (SyncSender<Sample>, _) =
         std::sync::mpsc::sync_channel(TELEMETRY_QUEUE);
     let telemetry = std::thread::Builder::new()
         .name("telemetry".into())
         .spawn(move || sink.run(receiver))
         .map_err(|e| RuntimeError::Telemetry(e.to_string()))?;
+    let leader = LeaderLink::new(&node, &options.robot, &config, link_recording)?;
+    let mut robot = RobotClient::new(&node, &options.robot)?;
 
+    let damping = JointCommand { kd: [config.control.fallback_damping; 12], ..JointCommand::OFF };
+    let mut report = RunReport::default();
+    // Whatever ends the loop (the flag, the duration, an error, a panic), the robot is left in
+    // damping: the last command it gets.
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        control_loop(
+            &config,
+            &mut follower,
+            &mut robot,
+            &leader,
+            &node,
+            &snapshots,
+            options,
+            shutdown,
+            &mut report,
+        )
+    }));
+    let damped = robot.damp(report.time_s, &damping);
+    let outcome = match outcome {
+        Ok(outcome) => outcome,
+        Err(panic) => std::panic::resume_unwind(panic),
+    };
+    drop(snapshots);
+    let recorded = telemetry.join();
+    let status = follower.status();
+    report.ticks = status.ticks;
+    report.fallbacks = status.fallbacks;
+    report.link = leader.health().0;
+    report.malformed = node.malformed();
+    report.answers_repeated = robot.answers_repeated();
+    report.rejected = node.rejected_commands().count().unwrap_or(0);
+    report.clouds_dropped = robot.clouds_dropped();
+    report.sensors_refused = robot.dropped_and_refused().1;
+    outcome?;
+    damped?;
+    match recorded {
+        Ok(result) => result?,
+        Err(_) => {
+            return Err(RuntimeError::Telemetry("it panicked".into()));
+        }
+    }
+    let _ = node.close();
+    Ok(report)
+}
+
+/// The control loop of [`run`]: one tick per new sensor set, until the flag or the duration.
+#[expect(clippy::too_many_arguments, reason = "the run's parts, borrowed for its one loop")]
+fn control_loop(
+    config: &FollowerConfig,
+    follower: &mut Follower,
+    robot: &mut RobotClient,
+    leader: &LeaderLink,
+    node: &Node,
+    snapshots: &SyncSender<Sample>,
+    options: &RuntimeOptions,
+    shutdown: &AtomicBool,
+    report: &mut RunReport,
+) -> Result<(), RuntimeError> {
     let period_s = 1.0 / config.control.rate_hz;
     let telemetry_every =
         (config.control.rate_hz / config.link.telemetry_hz).round().max(1.0) as u64;
-    let damping = JointCommand { kd: [config.control.fallback_damping; 12], ..JointCommand::OFF };
     let mut command = JointCommand::OFF;
-    let mut report = RunReport {
-        ticks: 0,
-        fallbacks: 0,
-        link: LinkCounts::default(),
-        malformed: 0,
-        rejected: 0,
-        telemetry_dropped: 0,
-        clouds: 0,
-        answers_repeated: 0,
-        time_s: 0.0,
-    };
     let (mut tick_sum_s, mut tick_max_s, mut ticks_in_window, mut over_budget) =
         (0.0, 0.0f64, 0u64, 0u64);
     let mut start_s = None;
+    let mut last_s: Option<f64> = None;
     while !shutdown.load(Ordering::Relaxed) {
         let Some(sensors) = robot.next(Duration::from_millis(100))? else { continue };
         let now = sensors.time_s;
+        if last_s.is_some_and(|last| now < last) {
+            // The robot's clock went backwards (a restarted robot or simulator): the port has
+            // taken its new clock, and so must every time kept on the old one.
+            leader.clock_reset();
+            report.robot_clock_resets += 1;
+            start_s = Some(now);
+        }
+        last_s = Some(now);
         let start = *start_s.get_or_insert(now);
         report.time_s = now;
-        // Clouds first: the CBF sees the newest obstacle in this tick.
-        while let Some(cloud) = robot.cloud() {
+        // One cloud a tick, the newest (the port keeps only that one): the CBF sees the newest
+        // obstacle in this tick.
+        if let Some(cloud) = robot.cloud() {
             follower.lidar(cloud.time_s, &cloud.points);
             report.clouds += 1;
         }
@@ -396,12 +595,21 @@ pub fn run(
         follower.tick(&sensors, &input, &mut command);
         let took_s = began.elapsed().as_secs_f64();
         robot.send(now, &command)?;
+        if options.record.is_some()
+            && options.record_every > 0
+            && follower.status().ticks.is_multiple_of(options.record_every)
+        {
+            let tick = TickSample { time_s: now, sensors, command };
+            if snapshots.try_send(Sample::Tick(tick)).is_err() {
+                report.telemetry_dropped += 1;
+            }
+        }
         tick_sum_s += took_s;
         tick_max_s = tick_max_s.max(took_s);
         ticks_in_window += 1;
         over_budget += u64::from(took_s > period_s);
         let status = *follower.status();
-        if status.ticks % telemetry_every == 0 {
+        if status.ticks.is_multiple_of(telemetry_every) {
             let (link, latency_s, loss) = leader.health();
             let mode = if status.fallbacks > fallbacks_before {
                 tandem_msgs::FollowerStatus::MODE_DAMPING
@@ -426,8 +634,11 @@ pub fn run(
                 ticks_over_budget: over_budget,
                 tick_mean_s: tick_sum_s / ticks_in_window as f64,
                 tick_max_s,
+                robot_clock_resets: report.robot_clock_resets,
+                sensors_refused: robot.dropped_and_refused().1,
+                clouds_dropped: robot.clouds_dropped(),
             };
-            if snapshots.try_send(snapshot).is_err() {
+            if snapshots.try_send(Sample::Snapshot(snapshot)).is_err() {
                 report.telemetry_dropped += 1;
             }
             (tick_sum_s, tick_max_s, ticks_in_window) = (0.0, 0.0, 0);
@@ -436,24 +647,5 @@ pub fn run(
             break;
         }
     }
-    // Leave the robot safe: damping answers the last sensors (a simulator in lock-step is
-    // waiting for that answer).
-    robot.send(report.time_s, &damping)?;
-    drop(snapshots);
-    let recorded = telemetry.join();
-    let status = follower.status();
-    report.ticks = status.ticks;
-    report.fallbacks = status.fallbacks;
-    report.link = leader.health().0;
-    report.malformed = node.malformed();
-    report.answers_repeated = robot.answers_repeated();
-    report.rejected = node.rejected_commands().count().unwrap_or(0);
-    match recorded {
-        Ok(result) => result?,
-        Err(_) => {
-            return Err(RuntimeError::Telemetry("it panicked".into()));
-        }
-    }
-    let _ = node.close();
-    Ok(report)
+    Ok(())
 }

@@ -184,7 +184,7 @@ fn follower_threads(runtime: Option<&str>) -> Vec<String> {
             listen: vec![],
             connect,
             tls: None,
-            commander: None,
+            access: None,
         })
     };
     // The follower may not listen yet: dial until it answers.

@@ -91,8 +91,17 @@ pub struct LeaderLink {
     heartbeats: Publisher<Heartbeat>,
     commands: Publisher<TwistStamped>,
     sequence: u64,
+    /// This run's session ([`Heartbeat::session`]): drawn at start, from the operating
+    /// system's randomness (through std's hasher seed), so a restart draws another.
+    session: u64,
     view: Arc<Mutex<FollowerView>>,
     _subscriptions: Vec<Subscription>,
+}
+
+/// A number drawn from the operating system's randomness.
+fn draw_session() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    std::collections::hash_map::RandomState::new().build_hasher().finish()
 }
 
 impl LeaderLink {
@@ -100,11 +109,16 @@ impl LeaderLink {
     pub fn new(node: &Node, follower: &str, clock: Arc<Clock>) -> Result<Self, TransportError> {
         let view = Arc::new(Mutex::new(FollowerView::default()));
         let v = Arc::clone(&view);
+        let session = draw_session();
         let echoes = node.subscribe::<Heartbeat, _>(
             follower,
             Topic::HeartbeatEcho,
             MAX_BYTES,
             move |echo| {
+                // An echo of a previous run's heartbeat times nothing of this one.
+                if echo.session != session {
+                    return;
+                }
                 let sent = echo.header.stamp.to_seconds();
                 let round_trip = clock.now() - sent;
                 if let Ok(mut view) = v.lock() {
@@ -128,6 +142,7 @@ impl LeaderLink {
             heartbeats: node.publisher(follower, Topic::Heartbeat)?,
             commands: node.publisher(follower, Topic::CmdVel)?,
             sequence: 0,
+            session,
             view,
             _subscriptions: vec![echoes, status, wrench, twist],
         })
@@ -140,6 +155,7 @@ impl LeaderLink {
             header: Header::new(Time::from_seconds(time_s), "leader"),
             sequence: self.sequence,
             round_trip_s,
+            session: self.session,
         };
         self.sequence += 1;
         self.heartbeats.put(&beat)
@@ -166,6 +182,10 @@ pub fn status_line(time_s: f64, command: VelocityCommand, view: &FollowerView) -
     let latency = view
         .round_trip_s
         .map_or("latency –".to_string(), |r| format!("latency {:.2} ms", r * 500.0));
+    let recording = match &view.status {
+        Some(s) if s.recording_failed => " | follower's recording FAILED",
+        _ => "",
+    };
     let (mode, loss, rejected) = view.status.as_ref().map_or(("no status", 0.0, 0), |s| {
         let mode = match s.mode {
             FollowerStatus::MODE_FOLLOWING => "following",
@@ -182,7 +202,7 @@ pub fn status_line(time_s: f64, command: VelocityCommand, view: &FollowerView) -
         String::new()
     };
     format!(
-        "t {time_s:7.2} s | cmd ({:+.2}, {:+.2}, {:+.2}) | {force} | {velocity} | {latency} | loss {:.1} % | {mode}{rejected}",
+        "t {time_s:7.2} s | cmd ({:+.2}, {:+.2}, {:+.2}) | {force} | {velocity} | {latency} | loss {:.1} % | {mode}{rejected}{recording}",
         command.vx,
         command.vy,
         command.yaw_rate,
@@ -202,12 +222,13 @@ mod tests {
             &FollowerView::default(),
         );
         assert!(line.contains("F̂ –") && line.contains("no status"), "{line}");
-        assert!(!line.contains("rejected"), "{line}");
+        assert!(!line.contains("rejected") && !line.contains("recording"), "{line}");
         let view = FollowerView {
             status: Some(FollowerStatus {
                 mode: FollowerStatus::MODE_LEADER_LOST,
                 link_loss: 0.25,
                 commands_rejected: 7,
+                recording_failed: true,
                 ..Default::default()
             }),
             force: Some(Vector3 { x: 12.0, y: -3.0, z: 0.0 }),
@@ -223,6 +244,7 @@ mod tests {
             "loss 25.0 %",
             "leader lost",
             "7 commands from others rejected",
+            "follower's recording FAILED",
         ] {
             assert!(line.contains(part), "{part} in {line}");
         }

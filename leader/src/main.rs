@@ -23,7 +23,7 @@ enum Command {
         file: PathBuf,
     },
     /// Guide a follower over Zenoh with a script, a gamepad or the keyboard.
-    Run(run_cli::RunArgs),
+    Run(Box<run_cli::RunArgs>),
     /// Make the team's certificates for mutual TLS between leader and followers.
     Pki {
         #[command(subcommand)]
@@ -35,7 +35,7 @@ fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Script { file } => script(&file),
         Command::Pki { command } => pki_cli::run(command),
-        Command::Run(args) => run_cli::execute(args),
+        Command::Run(args) => run_cli::execute(*args),
     }
 }
 

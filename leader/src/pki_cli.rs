@@ -1,6 +1,7 @@
 //! `tandem-leader pki`: the team's certificates for the transport's mutual TLS
 //! (`tandem_shared::pki`). The leader's binary carries it because the team's operator runs the
-//! leader; the CA key stays on that machine and only node certificates go to the robots.
+//! leader; the CA key stays on that machine and only node certificates go to the robots:
+//! `pki export` copies one node's files, and nothing else, into the folder for its robot.
 
 use clap::Subcommand;
 use std::path::PathBuf;
@@ -32,6 +33,20 @@ pub(crate) enum PkiCommand {
         #[arg(long = "host", value_name = "HOST")]
         hosts: Vec<String>,
     },
+    /// Copy one node's files (ca.pem, NAME.pem, NAME.key) into a folder of its own, the one to
+    /// put on its robot: never the CA key nor another node's files. Refuses a target holding
+    /// either; replaces the node's own files (after `issue` again).
+    Export {
+        /// The directory holding the team's certificates.
+        #[arg(long)]
+        dir: PathBuf,
+        /// The node whose files to copy.
+        #[arg(long)]
+        name: String,
+        /// The node's folder (created with mode 0700 if missing): its `--tls-dir`.
+        #[arg(long, value_name = "DIR")]
+        to: PathBuf,
+    },
 }
 
 /// Runs `command`: prints the files written and exits 0, or prints why not and exits 2.
@@ -42,6 +57,9 @@ pub(crate) fn run(command: PkiCommand) -> ExitCode {
         }
         PkiCommand::Issue { dir, name, hosts } => {
             pki::issue(&dir, &name, &hosts).map(|tls| vec![tls.certificate, tls.private_key])
+        }
+        PkiCommand::Export { dir, name, to } => {
+            pki::export(&dir, &name, &to).map(|tls| vec![tls.ca, tls.certificate, tls.private_key])
         }
     };
     match written {

@@ -7,8 +7,8 @@ use tandem_leader::joystick::TeleopLimits;
 use tandem_leader::keyboard::{KeyboardSource, KeyboardTeleop};
 use tandem_leader::run::{RunOptions, VelocitySource, run};
 use tandem_leader::script::CommandScript;
-use tandem_shared::pki::node_files;
-use tandem_shared::transport::TransportConfig;
+use tandem_shared::pki::check_node_dir;
+use tandem_shared::transport::{Access, Pairing, TransportConfig};
 
 #[derive(Debug, Args)]
 #[command(group(ArgGroup::new("source").required(true).args(["script", "gamepad", "keyboard"])))]
@@ -46,9 +46,15 @@ pub(crate) struct RunArgs {
     /// Gamepad: stick deflection (fraction of full) that commands nothing.
     #[arg(long, value_name = "FRACTION", allow_negative_numbers = true, default_value_t = TeleopLimits::default().dead_zone)]
     dead_zone: f64,
-    /// The follower to guide.
+    /// The follower to guide; with --tls-dir also the certificate name it must present, the only
+    /// one whose telemetry and echoes this leader takes.
     #[arg(long, default_value = "follower")]
     follower: String,
+    /// With --tls-dir: the certificate name of the program serving the robots (the simulator,
+    /// `sim`), the only one whose clock this leader takes (--sim-clock) and that takes the
+    /// driven robot's commands (--drive).
+    #[arg(long, value_name = "NAME", requires = "tls_dir")]
+    bridge: Option<String>,
     /// This leader's certificate name with --tls-dir.
     #[arg(long, default_value = "leader")]
     name: String,
@@ -138,13 +144,31 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
                 "{flag}: expected 0 < rate ≤ 1000"
             );
         }
-        let tls = args.tls_dir.as_ref().map(|dir| node_files(dir, &args.name));
+        // A folder holding the CA key, another node's key, or a key others may read is refused.
+        let tls = match &args.tls_dir {
+            Some(dir) => Some(check_node_dir(dir, &args.name)?),
+            None => None,
+        };
+        if tls.is_some() && args.bridge.is_none() && (args.sim_clock || args.drive.is_some()) {
+            anyhow::bail!(
+                "--sim-clock and --drive over TLS need --bridge NAME: the simulator's certificate name"
+            );
+        }
+        let access = tls.as_ref().map(|_| Access {
+            me: args.name.clone(),
+            pairings: vec![Pairing {
+                follower: args.follower.clone(),
+                leader: args.name.clone(),
+                bridge: args.bridge.clone(),
+                drives: args.drive.clone(),
+            }],
+        });
         let transport = TransportConfig {
             team: args.team.clone(),
             listen: Vec::new(),
             connect: args.connect.clone(),
             tls,
-            commander: None,
+            access,
         };
         transport.zenoh_config()?;
         let options = RunOptions {

@@ -9,8 +9,12 @@
 //! process's configuration, script and log are written beside the run's outputs.
 //!
 //! With `tls` the whole team talks mutual TLS, as on the robots: the runner makes a team CA in
-//! `OUT/pki` and issues a certificate to the simulator (`sim`), to each follower (its name) and
-//! to each leader (`NAME-leader`), and each follower obeys only its own leader's certificate.
+//! `OUT/pki` (or keeps the one there), issues a certificate to the simulator (`sim`), to each
+//! follower (its name) and to each leader (`NAME-leader`), and exports each process its own
+//! folder, `OUT/tls/NAME` (the CA's certificate, its certificate and key, no other key). Each
+//! node's access control admits only its pairing's streams
+//! ([`tandem_shared::transport::Pairing`]): each follower obeys only its own leader's
+//! certificate and takes sensors only from the simulator's.
 //!
 //! The simulation holds at t = 0 until every leader's first heartbeat (and then until its
 //! follower's first answer). With `wait` the processes are not started: the commands are
@@ -28,7 +32,7 @@ use tandem_shared::keys::Topic;
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::tandem_msgs::Heartbeat;
 use tandem_shared::pki::{self, PkiError};
-use tandem_shared::transport::{Node, TlsFiles, TransportConfig, TransportError};
+use tandem_shared::transport::{Access, Node, Pairing, TlsFiles, TransportConfig, TransportError};
 
 /// How to run distributed.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -153,8 +157,9 @@ pub fn process_args(
 ) -> (Vec<String>, Option<Vec<String>>) {
     let sim_endpoint = options.endpoint(options.base_port.into());
     let endpoint = options.endpoint(options.base_port as usize + 1 + index);
-    let pki = pki_dir(out_dir).display().to_string();
     let leader = leader_name(follower.name);
+    let tls_dir = |name: &str| node_tls_dir(out_dir, name).display().to_string();
+    let (follower_tls, leader_tls) = (tls_dir(follower.name), tls_dir(&leader));
     let file =
         |suffix: &str| out_dir.join(format!("{}.{suffix}", follower.name)).display().to_string();
     let mut follower_args = [
@@ -175,7 +180,9 @@ pub fn process_args(
     .map(String::from)
     .to_vec();
     if options.tls {
-        follower_args.extend(["--tls-dir", &pki, "--leader", &leader].map(String::from));
+        follower_args.extend(
+            ["--tls-dir", &follower_tls, "--leader", &leader, "--bridge", BRIDGE].map(String::from),
+        );
     }
     let leader_args = follower.script.map(|_| {
         let duration = format!("{}", follower.duration_s + 1.0);
@@ -202,28 +209,62 @@ pub fn process_args(
             args.extend(["--drive".into(), robot.into()]);
         }
         if options.tls {
-            args.extend(["--tls-dir", &pki, "--name", &leader].map(String::from));
+            args.extend(
+                ["--tls-dir", &leader_tls, "--name", &leader, "--bridge", BRIDGE].map(String::from),
+            );
         }
         args
     });
     (follower_args, leader_args)
 }
 
-/// Makes the run's team CA and issues the certificates of the module doc; the simulator's.
+/// Where a TLS run puts node `name`'s own folder: its certificate and key and the CA's
+/// certificate, and nothing else (`tandem-leader pki export`), as on a robot.
+pub fn node_tls_dir(out_dir: &Path, name: &str) -> PathBuf {
+    out_dir.join("tls").join(name)
+}
+
+/// Issues the certificates of the module doc with the run's team CA, made in `OUT/pki` unless
+/// one is there already (an existing CA is never replaced: certificates it issued elsewhere
+/// would stop working), and exports each process's folder; returns the simulator's files.
 fn issue_certificates(
     options: &DistributedOptions,
     followers: &[FollowerProcess<'_>],
     out_dir: &Path,
 ) -> Result<TlsFiles, PkiError> {
     let dir = pki_dir(out_dir);
-    // A fresh CA per run: an earlier run's files in the folder are not this team's.
-    let _ = std::fs::remove_dir_all(&dir);
-    pki::init(&dir, &options.team)?;
-    for follower in followers {
-        pki::issue(&dir, follower.name, &[])?;
-        pki::issue(&dir, &leader_name(follower.name), &[])?;
+    if !pki::CaFiles::in_dir(&dir).certificate.exists() {
+        pki::init(&dir, &options.team)?;
     }
-    pki::issue(&dir, "sim", &[])
+    for follower in followers {
+        for name in [follower.name.to_owned(), leader_name(follower.name)] {
+            pki::issue(&dir, &name, &[])?;
+            pki::export(&dir, &name, &node_tls_dir(out_dir, &name))?;
+        }
+    }
+    // The simulator's certificate last: the tests take it as the sign that the CA is complete.
+    pki::issue(&dir, BRIDGE, &[])?;
+    pki::export(&dir, BRIDGE, &node_tls_dir(out_dir, BRIDGE))
+}
+
+/// The simulator's certificate name in a TLS run: the bridge of every robot it serves.
+pub const BRIDGE: &str = "sim";
+
+/// The simulator's access control: it serves every follower's robot, hears their leaders, and
+/// takes the driven robots' commands ([`tandem_shared::transport::Pairing`]).
+fn bridge_access(followers: &[FollowerProcess<'_>]) -> Access {
+    Access {
+        me: BRIDGE.into(),
+        pairings: followers
+            .iter()
+            .map(|f| Pairing {
+                follower: f.name.into(),
+                leader: leader_name(f.name),
+                bridge: Some(BRIDGE.into()),
+                drives: f.drive.map(String::from),
+            })
+            .collect(),
+    }
 }
 
 impl Team {
@@ -239,8 +280,8 @@ impl Team {
             team: options.team.clone(),
             listen: vec![options.endpoint(options.base_port.into())],
             connect: Vec::new(),
+            access: tls.is_some().then(|| bridge_access(followers)),
             tls,
-            commander: None,
         })?;
         let mut team = Self { node, options: options.clone(), children: Vec::new() };
         for (i, follower) in followers.iter().enumerate() {
@@ -252,6 +293,10 @@ impl Team {
                 write(out_dir.join(format!("{}.leader.toml", follower.name)), &script.to_toml())?;
             }
             let (follower_args, leader_args) = process_args(options, i, follower, out_dir);
+            // The follower never overwrites a recording: an earlier run's, in this run's
+            // folder, is this runner's own output (like run.mcap), replaced by this run.
+            let recording = out_dir.join(format!("{}.follower.mcap", follower.name));
+            let _ = std::fs::remove_file(&recording);
             team.launch(
                 follower.name,
                 "tandem-follower",

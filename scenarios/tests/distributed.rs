@@ -91,104 +91,22 @@ fn walk_forward_passes_with_the_follower_and_leader_as_processes() {
     // summary, and holds its status messages.
     let bytes = std::fs::read(out.join("go2.follower.mcap")).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
-    let statuses = summary
-        .channels
-        .values()
-        .find(|c| c.topic == "/go2/status")
-        .map(|c| summary.stats.as_ref().unwrap().channel_message_counts[&c.id])
-        .unwrap();
-    assert!(statuses > 400, "50 Hz for 10 s: {statuses}");
-    let _ = std::fs::remove_dir_all(out);
-}
-
-/// The whole team over mutual TLS, as on the robots, while a peer with a valid certificate of
-/// the same team but another name dials the follower and commands it backwards: the walk
-/// passes, and the follower counts the intruder's commands as rejected, in its status and in
-/// its exit line.
-#[test]
-fn walk_forward_passes_over_mutual_tls_and_an_intruders_commands_are_rejected() {
-    use std::sync::Arc;
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::time::{Duration, Instant};
-    use tandem_scenarios::distributed::pki_dir;
-    use tandem_shared::keys::Topic;
-    use tandem_shared::msg::Message;
-    use tandem_shared::msg::geometry_msgs::{Twist, TwistStamped, Vector3};
-    use tandem_shared::msg::std_msgs::Header;
-    use tandem_shared::msg::tandem_msgs::FollowerStatus;
-    use tandem_shared::transport::{Node, TransportConfig};
-
-    let distributed = DistributedOptions {
-        team: "distributed-tls".into(),
-        base_port: free_port_pair(),
-        wait: false,
-        tls: true,
+    let count = |topic: &str| {
+        summary
+            .channels
+            .values()
+            .find(|c| c.topic == topic)
+            .map(|c| summary.stats.as_ref().unwrap().channel_message_counts[&c.id])
+            .unwrap_or_else(|| panic!("no {topic} in the follower's recording"))
     };
-    let out = out_dir(&distributed);
-    let _ = std::fs::remove_dir_all(&out);
-    let done = Arc::new(AtomicBool::new(false));
-    let intruder = {
-        let (done, dir) = (Arc::clone(&done), pki_dir(&out));
-        let (team, endpoint) =
-            (distributed.team.clone(), format!("tls/127.0.0.1:{}", distributed.base_port + 1));
-        std::thread::Builder::new()
-            .name("intruder".into())
-            .spawn(move || {
-                // The simulator's certificate is issued last: then the CA is complete.
-                let deadline = Instant::now() + Duration::from_secs(60);
-                while !dir.join("sim.pem").exists() {
-                    assert!(Instant::now() < deadline, "the runner made no certificates");
-                    std::thread::sleep(Duration::from_millis(20));
-                }
-                let tls = tandem_shared::pki::issue(&dir, "intruder", &[]).unwrap();
-                let node = Node::open(&TransportConfig {
-                    team,
-                    listen: vec![],
-                    connect: vec![endpoint],
-                    tls: Some(tls),
-                    commander: None,
-                })
-                .unwrap();
-                let mut commands = node.publisher::<TwistStamped>("go2", Topic::CmdVel).unwrap();
-                let backwards = TwistStamped {
-                    header: Header::new(Default::default(), "base"),
-                    twist: Twist {
-                        linear: Vector3 { x: -0.5, y: 0.0, z: 0.0 },
-                        angular: Vector3 { x: 0.0, y: 0.0, z: 0.0 },
-                    },
-                };
-                let mut sent = 0u64;
-                while !done.load(Ordering::Relaxed) {
-                    sent += u64::from(commands.put(&backwards).is_ok());
-                    std::thread::sleep(Duration::from_millis(20));
-                }
-                sent
-            })
-            .unwrap()
-    };
-    let (summary, out) = run_with("walk-forward", &distributed);
-    done.store(true, Ordering::Relaxed);
-    let sent = intruder.join().unwrap();
-    let follower_log = log(&out, "go2.tandem-follower.log");
-    assert!(summary.passed, "{:?}\n{follower_log}", summary.criteria);
-    assert!(!follower_log.contains("plain TCP"), "{follower_log}");
-    let rejected = exit_count(&follower_log, " rejected from other peers");
-    // The intruder sends for the whole run at 50 Hz; some leave before the follower listens.
-    assert!(rejected > 100 && rejected <= sent, "{rejected} of {sent}: {follower_log}");
-    let bytes = std::fs::read(out.join("go2.follower.mcap")).unwrap();
-    let last_status = mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .filter_map(Result::ok)
-        .filter(|m| m.channel.topic == "/go2/status")
-        .map(|m| FollowerStatus::from_cdr(&m.data).unwrap())
-        .last()
-        .unwrap();
-    // Read once a second: within a second's worth (50) of the final count.
-    assert!(
-        last_status.commands_rejected + 60 >= rejected && last_status.commands_rejected > 0,
-        "status {} of {rejected}",
-        last_status.commands_rejected
-    );
+    assert!(count("/go2/status") > 400, "50 Hz for 10 s");
+    // Enough to reconstruct an incident: every command received (with its verdict), every
+    // heartbeat, and each tick's sensors and joint command.
+    assert!(count("/go2/cmd_vel_received") >= taken, "every command taken, at least");
+    assert!(count("/go2/heartbeat") > 150, "20 Hz for 10 s");
+    for topic in ["/go2/joint_states", "/go2/imu", "/go2/joint_command"] {
+        assert!(count(topic) > 4000, "{topic}: 500 Hz for 10 s");
+    }
     let _ = std::fs::remove_dir_all(out);
 }
 
@@ -282,7 +200,7 @@ fn killing_the_leader_stops_the_follower_and_a_killed_followers_recording_still_
         listen: Vec::new(),
         connect: vec![format!("tcp/127.0.0.1:{}", distributed.base_port)],
         tls: None,
-        commander: None,
+        access: None,
     })
     .unwrap();
     let sim_time = Arc::new(AtomicU64::new(0f64.to_bits()));

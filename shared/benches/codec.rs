@@ -79,7 +79,8 @@ fn codec(c: &mut Criterion) {
     };
     bench_message(c, "TwistStamped", &command);
 
-    let heartbeat = Heartbeat { header: header("leader"), sequence: 1_234_567, round_trip_s: 4e-4 };
+    let heartbeat =
+        Heartbeat { header: header("leader"), sequence: 1_234_567, round_trip_s: 4e-4, session: 7 };
     bench_message(c, "Heartbeat", &heartbeat);
 
     let joints = JointState {

@@ -26,6 +26,10 @@
 //! each command with the wall clock, which both processes read, and the follower reports the
 //! percentiles when the leader closes its stdin.
 //!
+//! And the in-process measurements over mutual TLS too, with the access control this project
+//! had before it denied by default (the baseline, [`Rules::AllowByDefault`]) and with today's
+//! ([`Rules::DenyByDefault`]), to show what the allow lists cost a command.
+//!
 //! Two references, measured the same ways in the same run, to read the Zenoh figures against:
 //! - the same command encoded, sent as bytes through a `sync_channel` to another thread that
 //!   decodes it: encoding, decoding and one thread hand-off, without the network;
@@ -103,7 +107,7 @@ struct ZenohLink {
 
 /// The bench's nodes: plain TCP on loopback, listening (the follower) or dialling (the leader).
 fn config(listen: Vec<String>, connect: Vec<String>) -> TransportConfig {
-    TransportConfig { team: "bench".into(), listen, connect, tls: None, commander: None }
+    TransportConfig { team: "bench".into(), listen, connect, tls: None, access: None }
 }
 
 fn wait_connected(node: &Node) {
@@ -114,11 +118,84 @@ fn wait_connected(node: &Node) {
     }
 }
 
+/// The access control of a measurement over mutual TLS.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rules {
+    /// The rules before default-deny, kept here as the baseline: the follower allowed everything
+    /// but puts on its two command keys from any peer other than the leader; the leader had none.
+    AllowByDefault,
+    /// The transport's own: deny by default, each node allowing its pairing's streams.
+    DenyByDefault,
+}
+
+/// The access-control block the follower had under [`Rules::AllowByDefault`].
+const ALLOW_BY_DEFAULT: &str = r#"{
+  enabled: true,
+  default_permission: "allow",
+  rules: [
+    { id: "commands_in", messages: ["put", "delete"], flows: ["ingress"], permission: "deny", key_exprs: ["tandem/bench/follower/cmd_vel", "tandem/bench/follower/heartbeat"] },
+    { id: "commands_from_leader", messages: ["put", "delete"], flows: ["ingress"], permission: "allow", key_exprs: ["tandem/bench/follower/cmd_vel", "tandem/bench/follower/heartbeat"] },
+    { id: "admin_space", messages: ["query"], flows: ["ingress"], permission: "deny", key_exprs: ["@/**"] },
+  ],
+  subjects: [ { id: "anyone" }, { id: "leader", cert_common_names: ["leader"] } ],
+  policies: [
+    { rules: ["commands_in", "admin_space"], subjects: ["anyone"] },
+    { rules: ["commands_from_leader", "admin_space"], subjects: ["leader"] },
+  ],
+}"#;
+
+/// The follower (listening) and leader (dialling) nodes over mutual TLS with `rules`, their
+/// certificates made for the bench in a temporary folder.
+fn tls_nodes(rules: Rules) -> (Node, Node) {
+    use tandem_shared::transport::{Access, Pairing};
+    let dir = std::env::temp_dir().join(format!("tandem-bench-pki-{}", std::process::id()));
+    if !dir.join("ca.pem").exists() {
+        tandem_shared::pki::init(&dir, "bench").expect("a bench CA");
+    }
+    let endpoint = format!("tls/127.0.0.1:{}", loopback::free_port());
+    let node = |me: &str, listen: Vec<String>, connect: Vec<String>| {
+        let transport = TransportConfig {
+            team: "bench".into(),
+            listen,
+            connect,
+            tls: Some(tandem_shared::pki::issue(&dir, me, &[]).expect("a certificate")),
+            access: Some(Access {
+                me: me.into(),
+                pairings: vec![Pairing {
+                    follower: ROBOT.into(),
+                    leader: "leader".into(),
+                    bridge: None,
+                    drives: None,
+                }],
+            }),
+        };
+        Node::open_adjusted(&transport, |config| {
+            if rules == Rules::AllowByDefault {
+                let block = if me == ROBOT { ALLOW_BY_DEFAULT } else { "{ enabled: false }" };
+                config.insert_json5("access_control", block).expect("the old rules");
+            }
+        })
+        .expect("a node")
+    };
+    let follower = node(ROBOT, vec![endpoint.clone()], vec![]);
+    let leader = node("leader", vec![], vec![endpoint]);
+    (follower, leader)
+}
+
 impl ZenohLink {
     fn open() -> Self {
         let endpoint = format!("tcp/127.0.0.1:{}", loopback::free_port());
         let follower = Node::open(&config(vec![endpoint.clone()], vec![])).expect("follower");
         let leader = Node::open(&config(vec![], vec![endpoint])).expect("leader");
+        Self::between(follower, leader)
+    }
+
+    fn over_tls(rules: Rules) -> Self {
+        let (follower, leader) = tls_nodes(rules);
+        Self::between(follower, leader)
+    }
+
+    fn between(follower: Node, leader: Node) -> Self {
         wait_connected(&follower);
         wait_connected(&leader);
         let deadline = Instant::now() + Duration::from_secs(10);
@@ -430,12 +507,20 @@ fn paced_across_processes(runtime: Option<&str>) -> (Duration, Duration) {
 
 fn latency(c: &mut Criterion) {
     let mut zenoh = ZenohLink::open();
+    let mut tls_old = ZenohLink::over_tls(Rules::AllowByDefault);
+    let mut tls_new = ZenohLink::over_tls(Rules::DenyByDefault);
     let mut reference = ThreadLink::open();
     let mut tcp = TcpLink::open();
     let mut lost = 0;
     let mut group = c.benchmark_group("leader to follower, TwistStamped one way");
     group.bench_function("zenoh, tcp on loopback", |b| {
         b.iter_custom(|iters| back_to_back(&mut zenoh, iters, &mut lost))
+    });
+    group.bench_function("zenoh, mutual tls, allow-by-default rules (before)", |b| {
+        b.iter_custom(|iters| back_to_back(&mut tls_old, iters, &mut lost))
+    });
+    group.bench_function("zenoh, mutual tls, deny-by-default rules", |b| {
+        b.iter_custom(|iters| back_to_back(&mut tls_new, iters, &mut lost))
     });
     group.bench_function("sync_channel between threads (reference)", |b| {
         b.iter_custom(|iters| back_to_back(&mut reference, iters, &mut lost))
@@ -456,6 +541,14 @@ fn latency(c: &mut Criterion) {
         let follower_runtime = std::env::var(RUNTIME_ENV).ok();
         let (processes_p50, processes_p99) =
             paced_across_processes(Some(follower_runtime.as_deref().unwrap_or(FOLLOWER_RUNTIME)));
+        let (old_p50, old_p99) = paced("zenoh, mutual tls, allow-by-default rules", &mut tls_old);
+        let (new_p50, new_p99) = paced("zenoh, mutual tls, deny-by-default rules", &mut tls_new);
+        let micros = |a: Duration, b: Duration| (a.as_secs_f64() - b.as_secs_f64()) * 1e6;
+        eprintln!(
+            "mutual tls, deny-by-default minus allow-by-default: p50 {:+.1} µs, p99 {:+.1} µs",
+            micros(new_p50, old_p50),
+            micros(new_p99, old_p99),
+        );
         let (reference_p50, reference_p99) = paced("sync_channel (reference)", &mut reference);
         let (tcp_p50, tcp_p99) = paced("plain tcp (reference)", &mut tcp);
         let ratio = |a: Duration, b: Duration| a.as_secs_f64() / b.as_secs_f64();

@@ -6,11 +6,23 @@
 //!   `tandem <team> CA`. It never overwrites a CA: a new CA would silently cut every node
 //!   issued by the old one off the team.
 //! - [`issue`] signs a node's certificate (`<name>.pem`, `<name>.key`) with that CA: common
-//!   name = the node's name (what [`crate::transport::TransportConfig::commander`] names),
+//!   name = the node's name (what [`crate::transport::Pairing`] names),
 //!   subject alternative names = the hosts it is reached at (Zenoh's TLS checks the dialled
 //!   host against them), extended key usage serverAuth and clientAuth (every node is both: the
 //!   follower listens, the leader dials, and both present certificates). Issuing again for a
 //!   name replaces its files: that is how a node gets new hosts or a new key.
+//! - [`export`] copies one node's files (`ca.pem`, `<name>.pem`, `<name>.key`) out of the
+//!   team folder into a folder of that node's own, the one to copy onto its robot: the team
+//!   folder also holds the CA key, which signs certificates the whole team trusts, and every
+//!   other node's key, which lets whoever reads it command as that node. It refuses a target
+//!   that holds the CA key or another node's key (that folder is not one node's); the node's
+//!   own three files it replaces, which is how a re-issued node is exported again.
+//! - [`check_node_dir`] is what a node runs on its TLS folder before the transport loads it:
+//!   it refuses, naming the file, a folder with the CA key (also a temporary file a crash left
+//!   while writing one), with another node's key, without one of the node's three files, or
+//!   whose private key group or others may read or write on Unix. The transport would load
+//!   such a folder without complaint; the mistake is a robot that carries keys it must not
+//!   (a stolen robot then stands for the whole team) or a key other accounts can read.
 //! - Private keys are written with mode 0600 on Unix, and every file is written to a
 //!   temporary file in the same directory and renamed, so that a crash or a full disk never
 //!   leaves a half-written certificate or key where the transport would read it.
@@ -72,6 +84,23 @@ pub enum PkiError {
         /// The operating system's error.
         source: std::io::Error,
     },
+    /// A node's TLS folder (or [`export`]'s target) holds the team CA's private key.
+    #[error("{}: the team CA's private key is in a node's TLS folder; it must stay off the robots (whoever holds it can issue certificates the whole team trusts): move it away, and copy only the node's files (`tandem-leader pki export`)", .0.display())]
+    CaKeyOnNode(PathBuf),
+    /// A node's TLS folder (or [`export`]'s target) holds another node's private key.
+    #[error("{}: another node's private key is in this node's TLS folder (whoever reads it can act as that node): move it away, and copy only the node's files (`tandem-leader pki export`)", .0.display())]
+    ForeignKey(PathBuf),
+    /// A node's private key that group or others may read or write (Unix).
+    #[error("{}: the private key is open to group or others (mode {mode:04o}); make it the owner's alone: chmod 600 {}", path.display(), path.display())]
+    KeyPermissions {
+        /// The key file.
+        path: PathBuf,
+        /// Its permission bits.
+        mode: u32,
+    },
+    /// One of a node's files (`ca.pem`, `<name>.pem`, `<name>.key`), or its folder, is not there.
+    #[error("{}: not there; a node needs ca.pem, NAME.pem and NAME.key (written by `tandem-leader pki issue`, copied to the robot's folder by `tandem-leader pki export`)", .0.display())]
+    Missing(PathBuf),
     /// Making or signing a certificate failed.
     #[error("certificate: {0}")]
     Certificate(#[from] rcgen::Error),
@@ -97,8 +126,8 @@ impl CaFiles {
     }
 }
 
-/// A node name is a robot name (the rule of [`crate::keys`]): the commander's certificate name
-/// is compared with it, and it names files, so it must not contain `/` or `..`.
+/// A node name is a robot name (the rule of [`crate::keys`]): a pairing's certificate names
+/// are compared with it, and it names files, so it must not contain `/` or `..`.
 fn check_node_name(name: &str) -> Result<(), PkiError> {
     // keys.rs keeps its rule private and checks robot names when it builds a key: one rule,
     // one place.
@@ -356,6 +385,146 @@ pub fn issue(dir: &Path, name: &str, hosts: &[String]) -> Result<TlsFiles, PkiEr
     load_ca(dir)?.issue(name, hosts)
 }
 
+/// The key file an entry of a folder holds, by the entry's name: `X.key` itself (the
+/// extension in any case: a FAT memory stick may show `CA.KEY`), or `.X.key.PID.tmp`, the
+/// temporary file of [`write_temporary`] that a crash left, which holds the same key.
+fn key_file_name(entry: &str) -> Option<&str> {
+    let name = entry
+        .strip_prefix('.')
+        .and_then(|rest| rest.strip_suffix(".tmp"))
+        .and_then(|rest| rest.rsplit_once('.'))
+        .filter(|(_, pid)| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
+        .map_or(entry, |(name, _)| name);
+    let bytes = name.as_bytes();
+    (bytes.len() >= 4 && bytes[bytes.len() - 4..].eq_ignore_ascii_case(b".key")).then_some(name)
+}
+
+/// Refuses `dir`, naming the file, if it holds any private key but node `name`'s own: the CA
+/// key first (the graver), then the first other key by name, so the report does not depend on
+/// the order the file system lists them in.
+fn check_only_own_key(dir: &Path, name: &str) -> Result<(), PkiError> {
+    let own = format!("{name}.key");
+    let entries = std::fs::read_dir(dir).map_err(|source| {
+        if source.kind() == std::io::ErrorKind::NotFound {
+            PkiError::Missing(dir.to_owned())
+        } else {
+            PkiError::Io { path: dir.to_owned(), source }
+        }
+    })?;
+    let mut foreign = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(io_error(dir))?;
+        let entry_name = entry.file_name();
+        let Some(key) = key_file_name(&entry_name.to_string_lossy()).map(str::to_owned) else {
+            continue;
+        };
+        if key.eq_ignore_ascii_case(CA_KEY) {
+            return Err(PkiError::CaKeyOnNode(entry.path()));
+        }
+        if key != own {
+            foreign.push(entry.path());
+        }
+    }
+    match foreign.into_iter().min() {
+        Some(path) => Err(PkiError::ForeignKey(path)),
+        None => Ok(()),
+    }
+}
+
+/// Checks that `dir` is node `name`'s TLS folder and nothing more, before the transport loads
+/// it (see the module doc): it holds `ca.pem`, `<name>.pem` and `<name>.key`; no CA key and no
+/// other node's key; and on Unix the key is the owner's alone (mode `& 0o077 == 0`). Returns
+/// the files, as [`node_files`] does.
+pub fn check_node_dir(dir: &Path, name: &str) -> Result<TlsFiles, PkiError> {
+    // The name names files: `../x` must not reach out of the folder.
+    check_node_name(name)?;
+    check_only_own_key(dir, name)?;
+    let files = node_files(dir, name);
+    for path in [&files.ca, &files.certificate, &files.private_key] {
+        let metadata = std::fs::metadata(path).map_err(|source| {
+            if source.kind() == std::io::ErrorKind::NotFound {
+                PkiError::Missing(path.clone())
+            } else {
+                PkiError::Io { path: path.clone(), source }
+            }
+        })?;
+        if !metadata.is_file() {
+            return Err(PkiError::Io {
+                path: path.clone(),
+                source: std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file"),
+            });
+        }
+        #[cfg(unix)]
+        if path == &files.private_key {
+            use std::os::unix::fs::PermissionsExt;
+            // Group or others: TLS would load the key all the same, and another account on the
+            // robot's computer (or the next one the memory stick is plugged into) could read
+            // it, or replace it with its own.
+            let mode = metadata.permissions().mode() & 0o7777;
+            if mode & 0o077 != 0 {
+                return Err(PkiError::KeyPermissions { path: path.clone(), mode });
+            }
+        }
+    }
+    Ok(files)
+}
+
+/// Creates `dir` (and missing parents) for one node's files: mode 0700 on Unix, whatever the
+/// umask, so that no other account lists or reads it.
+fn create_private_dir(dir: &Path) -> Result<(), PkiError> {
+    let mut builder = std::fs::DirBuilder::new();
+    builder.recursive(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+        builder.mode(0o700);
+        builder.create(dir).map_err(io_error(dir))?;
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700)).map_err(io_error(dir))
+    }
+    #[cfg(not(unix))]
+    builder.create(dir).map_err(io_error(dir))
+}
+
+/// Copies node `name`'s files (`ca.pem`, `<name>.pem`, `<name>.key`) from the team folder
+/// `dir` into `to`, the folder to put on that node's robot (see the module doc), and checks the
+/// result with [`check_node_dir`]. `to` is created with mode 0700 if absent; the key is written
+/// with mode 0600, every file through a temporary file and a rename. Never copies the CA key or
+/// another node's files; refuses, writing nothing, if `to` holds the CA key or another node's
+/// key, and replaces the node's own files there.
+pub fn export(dir: &Path, name: &str, to: &Path) -> Result<TlsFiles, PkiError> {
+    check_node_name(name)?;
+    let from = node_files(dir, name);
+    let read = |path: &PathBuf| {
+        std::fs::read_to_string(path).map_err(|source| {
+            if source.kind() == std::io::ErrorKind::NotFound {
+                PkiError::Missing(path.clone())
+            } else {
+                PkiError::Io { path: path.clone(), source }
+            }
+        })
+    };
+    let ca = read(&from.ca)?;
+    let certificate = read(&from.certificate)?;
+    let key = read(&from.private_key)?;
+    if to.is_dir() {
+        // Also refuses exporting into the team folder itself.
+        check_only_own_key(to, name)?;
+    } else {
+        create_private_dir(to)?;
+    }
+    let files = node_files(to, name);
+    // The key first, as `issue` writes it: a certificate is never placed without its key.
+    write_files(
+        &[
+            (&files.private_key, &key, PRIVATE_MODE),
+            (&files.certificate, &certificate, PUBLIC_MODE),
+            (&files.ca, &ca, PUBLIC_MODE),
+        ],
+        false,
+    )?;
+    check_node_dir(to, name)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -376,6 +545,22 @@ mod tests {
         check_node_name("go2-f_1").unwrap();
         for bad in ["", "Leader", "../x", "a/b", "a.b", "ca"] {
             assert!(check_node_name(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn key_files_are_found_by_name_and_in_leftover_temporaries() {
+        for (entry, key) in [
+            ("f.key", "f.key"),
+            ("CA.KEY", "CA.KEY"),
+            (".key", ".key"),
+            (".ca.key.1234.tmp", "ca.key"),
+            (".leader.key.7.tmp", "leader.key"),
+        ] {
+            assert_eq!(key_file_name(entry), Some(key), "{entry}");
+        }
+        for entry in ["ca.pem", "f.pem", ".ca.pem.12.tmp", "key", "f.key.bak", "é"] {
+            assert_eq!(key_file_name(entry), None, "{entry}");
         }
     }
 }

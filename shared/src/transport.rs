@@ -7,12 +7,35 @@
 //!   control Drop and express; telemetry with priority Data and Drop. A late command is worth
 //!   nothing, so nothing ever waits for the network.
 //! - Off loopback, links are mutual TLS with the team's CA ([`TlsFiles`]); plain TCP is refused
-//!   unless every endpoint is on loopback. A follower can admit `put`s on its command keys only
-//!   from the certificate of its paired leader ([`TransportConfig::commander`]), through
-//!   Zenoh's access control, which judges the directly connected peer by its certificate's
-//!   common name. Zenoh counts what its access control drops (its `stats` feature); a follower
-//!   reads the count of rejected commands from its own admin space ([`RejectedCommands`]),
-//!   which is open to that node alone: every peer's queries on `@/**` are denied.
+//!   unless every endpoint is on loopback, and then carries no names, so no access control: a
+//!   simulation on one machine, which the programs announce as unauthenticated. An endpoint's
+//!   `#…` suffix is refused (it could switch mutual TLS off).
+//! - Over TLS every node runs Zenoh's access control, deny by default, with allow rules only
+//!   ([`TransportConfig::access`]): Zenoh judges the directly connected peer by its
+//!   certificate's common name, and lets a message pass when an allow rule of a subject the
+//!   peer matches *includes* its key. The rules derive from one table of the team's streams,
+//!   [`Pairing::flows`]; for follower `F` (keys `tandem/T/F/…`), leader `L` and bridge `B` (the
+//!   simulator; none for a robot wired to the follower):
+//!
+//!   | from | to | keys |
+//!   |---|---|---|
+//!   | L | F | `cmd_vel`, `heartbeat` |
+//!   | F | L | `heartbeat_echo`, `status`, `estimated_wrench`, `base_twist`, `gait_state`, `cbf_state` |
+//!   | B | F | `robot/joint_states`, `robot/imu`, `robot/lidar` |
+//!   | F | B | `robot/joint_command`, and the telemetry (`status` … `cbf_state`) |
+//!   | B | L | `tandem/T/clock` |
+//!   | L | B | `heartbeat` (the simulator starts on it); the driven robot's `robot/vendor_cmd_vel` |
+//!
+//!   Each stream allows, at its sender, the put out to the receiver and the receiver's
+//!   subscription in; at its receiver, the put in from the sender and its own subscription out
+//!   (to the sender, and to every team peer so that a peer's forbidden puts are sent, refused and
+//!   counted rather than never seen). Everything else is refused both ways: any other sender of
+//!   a key, wildcard puts (`tandem/**`, `tandem/T/*/cmd_vel`) even from the right peer, deletes,
+//!   queries (the admin space among them), queryables and liveliness.
+//! - Zenoh counts what its access control drops (its `stats` feature); a node reads the count of
+//!   refused puts and deletes from its own admin space ([`RejectedCommands`]), which no peer may
+//!   query.
+//! - A link reassembles at most [`MAX_MESSAGE_BYTES`], just above a LiDAR cloud.
 //! - Payloads are CDR ([`crate::msg::Message`]). A subscriber decodes each sample and counts
 //!   every payload that does not decode or exceeds its size limit ([`Node::malformed`]); such a
 //!   payload never reaches the callback.
@@ -87,8 +110,29 @@ pub enum TransportError {
         source: std::io::Error,
     },
     /// Access control by certificate name without certificates.
-    #[error("a paired leader ('{0}') can only be enforced over TLS: give the team's certificates")]
-    CommanderWithoutTls(String),
+    #[error(
+        "access control by certificate name ('{0}' and its peers) needs TLS: give the team's certificates"
+    )]
+    AccessWithoutTls(String),
+    /// Certificates without access control: any team certificate could then do anything.
+    #[error(
+        "TLS without access control would let any team certificate command and feed this node: name its peers (e.g. the follower's --leader)"
+    )]
+    TlsWithoutAccess,
+    /// An endpoint with Zenoh's `#…` configuration suffix, which could override the team's TLS
+    /// settings (e.g. `#enable_mtls=false`).
+    #[error(
+        "endpoint '{0}': a '#' suffix could override the team's TLS settings; give only proto/HOST:PORT"
+    )]
+    EndpointSuffix(String),
+    /// A node that takes part in a pairing under another name, or none.
+    #[error("access control: '{me}' is not a party to the pairing of follower '{follower}'")]
+    NotAParty {
+        /// This node's name.
+        me: String,
+        /// The pairing's follower.
+        follower: String,
+    },
     /// Zenoh refused the configuration or failed.
     #[error("zenoh: {0}")]
     Zenoh(String),
@@ -124,10 +168,112 @@ pub struct TransportConfig {
     pub connect: Vec<String>,
     /// Certificates; required for any `tls/` endpoint.
     pub tls: Option<TlsFiles>,
-    /// `(robot, certificate common name)`: only a peer with that name may `put` on `robot`'s
-    /// command keys (cmd_vel, heartbeat). Requires TLS.
-    pub commander: Option<(String, String)>,
+    /// Who this node is and whom it exchanges what with: its access control (module doc).
+    /// Required with TLS, and only possible with it (plain TCP carries no names).
+    pub access: Option<Access>,
 }
+
+/// A message stream of a team: the node named `from` puts on `key` and the node named `to`
+/// subscribes to it (names are certificate common names).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Flow {
+    /// The sender's certificate name.
+    pub from: String,
+    /// The receiver's certificate name.
+    pub to: String,
+    /// The key.
+    pub key: String,
+}
+
+/// A follower, its leader and the bridge that serves its robot, by certificate name: the one
+/// place that says who sends what to whom ([`Pairing::flows`]). Each node of the pairing derives
+/// its access control from it, keeping the part it is a party to.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Pairing {
+    /// The follower: its name is both its certificate's and its keys' robot chunk.
+    pub follower: String,
+    /// The certificate name of its leader: the only peer that may command it.
+    pub leader: String,
+    /// The certificate name of the program serving the follower's robot (its sensors, motors
+    /// and, in simulation, the clock): the simulator. `None` for a robot the follower reaches
+    /// itself (the hardware adapter): then no peer may put sensors or read joint commands.
+    pub bridge: Option<String>,
+    /// A robot the leader drives through the bridge under its vendor's controller
+    /// (`vendor_cmd_vel`).
+    pub drives: Option<String>,
+}
+
+/// The follower's telemetry, which its leader and its bridge both read.
+const TELEMETRY: [Topic; 5] =
+    [Topic::Status, Topic::EstimatedWrench, Topic::BaseTwist, Topic::GaitState, Topic::CbfState];
+
+impl Pairing {
+    /// Every stream of the pairing (module doc, the rule table). Anything not listed is refused
+    /// by every node: other keys, other senders, wildcard keys, deletes, queries.
+    pub fn flows(&self, keys: &TeamKeys) -> Result<Vec<Flow>, NameError> {
+        let (follower, leader) = (self.follower.as_str(), self.leader.as_str());
+        let mut flows = Vec::new();
+        let mut add = |from: &str, to: &str, key: String| {
+            flows.push(Flow { from: from.to_owned(), to: to.to_owned(), key });
+        };
+        keys.key(leader, Topic::Status)?;
+        for topic in [Topic::CmdVel, Topic::Heartbeat] {
+            add(leader, follower, keys.key(follower, topic)?);
+        }
+        for topic in std::iter::once(Topic::HeartbeatEcho).chain(TELEMETRY) {
+            add(follower, leader, keys.key(follower, topic)?);
+        }
+        if let Some(bridge) = self.bridge.as_deref() {
+            keys.key(bridge, Topic::Status)?;
+            for topic in [Topic::JointStates, Topic::Imu, Topic::Lidar] {
+                add(bridge, follower, keys.key(follower, topic)?);
+            }
+            for topic in std::iter::once(Topic::JointCommand).chain(TELEMETRY) {
+                add(follower, bridge, keys.key(follower, topic)?);
+            }
+            add(bridge, leader, keys.clock());
+            // The simulator holds its clock until it hears the leader.
+            add(leader, bridge, keys.key(follower, Topic::Heartbeat)?);
+            if let Some(driven) = self.drives.as_deref() {
+                add(leader, bridge, keys.key(driven, Topic::VendorCmdVel)?);
+            }
+        }
+        Ok(flows)
+    }
+}
+
+/// A node's access control: its own certificate name and the pairings it takes part in (a
+/// follower or a leader: its own; the simulator: one per robot it serves).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Access {
+    /// This node's certificate name.
+    pub me: String,
+    /// The pairings.
+    pub pairings: Vec<Pairing>,
+}
+
+impl Access {
+    /// The flows of every pairing this node is a party to; an error names a pairing it is not.
+    pub fn flows(&self, keys: &TeamKeys) -> Result<Vec<Flow>, TransportError> {
+        let mut flows = Vec::new();
+        for pairing in &self.pairings {
+            let parties = [Some(&pairing.follower), Some(&pairing.leader), pairing.bridge.as_ref()];
+            if !parties.contains(&Some(&self.me)) {
+                return Err(TransportError::NotAParty {
+                    me: self.me.clone(),
+                    follower: pairing.follower.clone(),
+                });
+            }
+            flows.extend(pairing.flows(keys)?);
+        }
+        Ok(flows)
+    }
+}
+
+/// Largest message a link reassembles: just above the largest legitimate one, a LiDAR cloud of
+/// at most 1.7 MB (the robot port's limit). Zenoh's default of 1 GiB would let any peer make a
+/// node buffer a gigabyte before a subscriber's size check sees it.
+pub const MAX_MESSAGE_BYTES: usize = 2 * 1024 * 1024;
 
 /// Whether `host` (from `HOST:PORT`) is a loopback address.
 fn is_loopback(host: &str) -> bool {
@@ -135,12 +281,14 @@ fn is_loopback(host: &str) -> bool {
     host == "localhost" || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
 }
 
-/// Splits `proto/HOST:PORT` (an optional `#…` suffix is Zenoh's and kept) into the protocol and
-/// the host.
+/// Splits `proto/HOST:PORT` into the protocol and the host. Zenoh's `#…` configuration suffix is
+/// refused: it could override the TLS settings this module sets.
 fn parse_endpoint(endpoint: &str) -> Result<(&str, &str), TransportError> {
     let bad = || TransportError::Endpoint(endpoint.to_owned());
     let (protocol, address) = endpoint.split_once('/').ok_or_else(bad)?;
-    let address = address.split('#').next().unwrap_or_default();
+    if address.contains('#') {
+        return Err(TransportError::EndpointSuffix(endpoint.to_owned()));
+    }
     let (host, port) = address.rsplit_once(':').ok_or_else(bad)?;
     if !matches!(protocol, "tcp" | "tls") || host.is_empty() || port.parse::<u16>().is_err() {
         return Err(bad());
@@ -193,6 +341,7 @@ impl TransportConfig {
         set("scouting/gossip/enabled", "false".into())?;
         set("listen/endpoints", json_list(&self.listen))?;
         set("connect/endpoints", json_list(&self.connect))?;
+        set("transport/link/rx/max_message_size", MAX_MESSAGE_BYTES.to_string())?;
         if let Some(tls) = &self.tls {
             for (what, path) in [
                 ("CA certificate", &tls.ca),
@@ -213,55 +362,146 @@ impl TransportConfig {
             set("transport/link/tls/connect_private_key", path(&tls.private_key))?;
             set("transport/link/tls/enable_mtls", "true".into())?;
         }
-        if let Some((robot, name)) = &self.commander {
-            if self.tls.is_none() {
-                return Err(TransportError::CommanderWithoutTls(name.clone()));
+        match (&self.access, &self.tls) {
+            (None, None) => {}
+            (None, Some(_)) => return Err(TransportError::TlsWithoutAccess),
+            (Some(access), None) => {
+                return Err(TransportError::AccessWithoutTls(access.me.clone()));
             }
-            let keys = TeamKeys::new(&self.team)?;
-            let command_keys: Vec<String> = [Topic::CmdVel, Topic::Heartbeat]
-                .into_iter()
-                .map(|topic| keys.key(robot, topic))
-                .collect::<Result<_, _>>()?;
-            set("access_control", access_control(&command_keys, name))?;
-            // The admin space holds Zenoh's counters, among them the rejected commands.
-            set("adminspace/enabled", "true".into())?;
-            set("adminspace/permissions/read", "true".into())?;
-            set("adminspace/permissions/write", "false".into())?;
+            (Some(access), Some(_)) => {
+                let keys = TeamKeys::new(&self.team)?;
+                set("access_control", access_control(&grants(&access.me, &access.flows(&keys)?)))?;
+                // The admin space holds Zenoh's counters, among them the refused messages; the
+                // access control refuses every peer's queries, so only this node reads it.
+                set("adminspace/enabled", "true".into())?;
+                set("adminspace/permissions/read", "true".into())?;
+                set("adminspace/permissions/write", "false".into())?;
+            }
         }
         Ok(config)
     }
 }
 
-/// Zenoh access control that admits `put`s on `command_keys` only from the peer whose
-/// certificate is named `commander`, refuses every peer's queries on the admin space, and allows
-/// everything else: all other traffic in both directions, and the commander's own declarations.
-/// The rules are Zenoh's: a `deny` rule for a subject that matches every peer, overridden by an
-/// `allow` for the commander's name.
-fn access_control(command_keys: &[String], commander: &str) -> String {
-    let keys = json_list(command_keys);
-    let commander = json_string(commander);
+/// Which way a message crosses this node's edge, in Zenoh's access-control terms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Direction {
+    Ingress,
+    Egress,
+}
+
+/// What kind of message a rule admits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Kind {
+    Put,
+    DeclareSubscriber,
+}
+
+/// The subject that matches every peer (under mutual TLS, every holder of a team certificate).
+const ANY_TEAM_PEER: &str = "any_team_peer";
+
+/// One allow rule of a node: `peer` (a certificate name, or [`ANY_TEAM_PEER`]) may exchange
+/// `kind` on `key` in `direction`.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+struct Grant {
+    peer: String,
+    direction: Direction,
+    kind: Kind,
+    key: String,
+}
+
+/// The allow rules of node `me` for the team's `flows` (module doc, the rule table). For a flow
+/// from `me`: egress puts to its receiver, and ingress subscriptions from it (a publisher learns
+/// whom to send to from them). For a flow to `me`: ingress puts from its sender, and egress
+/// subscriptions to the sender and to every team peer. The latter is a decoy: a team peer that
+/// may not put on the key still learns that `me` listens there, so its puts are sent, refused on
+/// arrival and counted, instead of never leaving it unseen. It reveals key names, which are no
+/// secret (every key is documented).
+fn grants(me: &str, flows: &[Flow]) -> Vec<Grant> {
+    let grant = |peer: &str, direction, kind, key: &str| Grant {
+        peer: peer.to_owned(),
+        direction,
+        kind,
+        key: key.to_owned(),
+    };
+    let mut grants = Vec::new();
+    for flow in flows {
+        if flow.from == me {
+            grants.push(grant(&flow.to, Direction::Egress, Kind::Put, &flow.key));
+            grants.push(grant(&flow.to, Direction::Ingress, Kind::DeclareSubscriber, &flow.key));
+        }
+        if flow.to == me {
+            grants.push(grant(&flow.from, Direction::Ingress, Kind::Put, &flow.key));
+            grants.push(grant(&flow.from, Direction::Egress, Kind::DeclareSubscriber, &flow.key));
+            grants.push(grant(
+                ANY_TEAM_PEER,
+                Direction::Egress,
+                Kind::DeclareSubscriber,
+                &flow.key,
+            ));
+        }
+    }
+    grants.sort();
+    grants.dedup();
+    grants
+}
+
+/// Zenoh's access-control block for `grants`: deny by default, one subject per peer name (and
+/// one that matches any peer), one rule per peer, direction and kind. Zenoh lets a message pass
+/// when any subject the peer matches allows it, and under deny-by-default an allow rule admits a
+/// key only if its key expression *includes* the message's: a put on `tandem/**`, or on
+/// `tandem/T/*/cmd_vel`, is refused even from the paired leader, though it would intersect the
+/// command key at a subscriber. Queries (the admin space among them), queryables, deletes and
+/// liveliness are in no rule, so they are refused from and to everyone.
+fn access_control(grants: &[Grant]) -> String {
+    let mut peers: Vec<&str> = grants.iter().map(|g| g.peer.as_str()).collect();
+    peers.dedup();
+    let (mut rules, mut subjects, mut policies) = (Vec::new(), Vec::new(), Vec::new());
+    for (p, peer) in peers.iter().enumerate() {
+        let mut ids = Vec::new();
+        let mine: Vec<&Grant> = grants.iter().filter(|g| g.peer == *peer).collect();
+        for direction in [Direction::Ingress, Direction::Egress] {
+            for kind in [Kind::Put, Kind::DeclareSubscriber] {
+                let keys: Vec<String> = mine
+                    .iter()
+                    .filter(|g| g.direction == direction && g.kind == kind)
+                    .map(|g| g.key.clone())
+                    .collect();
+                if keys.is_empty() {
+                    continue;
+                }
+                let id = format!("r{p}_{}", ids.len());
+                let flow = match direction {
+                    Direction::Ingress => "ingress",
+                    Direction::Egress => "egress",
+                };
+                let message = match kind {
+                    Kind::Put => "put",
+                    Kind::DeclareSubscriber => "declare_subscriber",
+                };
+                rules.push(format!(
+                    r#"{{ id: "{id}", messages: ["{message}"], flows: ["{flow}"], permission: "allow", key_exprs: {} }}"#,
+                    json_list(&keys)
+                ));
+                ids.push(id);
+            }
+        }
+        let subject = format!("s{p}");
+        subjects.push(if *peer == ANY_TEAM_PEER {
+            format!(r#"{{ id: "{subject}" }}"#)
+        } else {
+            format!(r#"{{ id: "{subject}", cert_common_names: [{}] }}"#, json_string(peer))
+        });
+        policies.push(format!(r#"{{ rules: {}, subjects: ["{subject}"] }}"#, json_list(&ids)));
+    }
     format!(
-        r#"{{
-  enabled: true,
-  default_permission: "allow",
-  rules: [
-    {{ id: "commands_in", messages: ["put", "delete"], flows: ["ingress"], permission: "deny", key_exprs: {keys} }},
-    {{ id: "commands_from_leader", messages: ["put", "delete"], flows: ["ingress"], permission: "allow", key_exprs: {keys} }},
-    {{ id: "admin_space", messages: ["query"], flows: ["ingress"], permission: "deny", key_exprs: ["@/**"] }},
-  ],
-  subjects: [
-    {{ id: "anyone" }},
-    {{ id: "leader", cert_common_names: [{commander}] }},
-  ],
-  policies: [
-    {{ rules: ["commands_in", "admin_space"], subjects: ["anyone"] }},
-    {{ rules: ["commands_from_leader", "admin_space"], subjects: ["leader"] }},
-  ],
-}}"#
+        "{{\n  enabled: true,\n  default_permission: \"deny\",\n  rules: [\n    {}\n  ],\n  subjects: [\n    {}\n  ],\n  policies: [\n    {}\n  ],\n}}",
+        rules.join(",\n    "),
+        subjects.join(",\n    "),
+        policies.join(",\n    ")
     )
 }
 
-/// The `put`s Zenoh's access control dropped on ingress, from its OpenMetrics text: the sum of
+/// The `put`s and deletes Zenoh's access control dropped on ingress, from its OpenMetrics text: the sum of
 /// the `count` lines of the received-and-dropped payload histogram with reason `access-control`.
 fn rejected_puts(metrics: &str) -> u64 {
     metrics
@@ -271,15 +511,15 @@ fn rejected_puts(metrics: &str) -> u64 {
             let (labels, value) = rest.rsplit_once('}')?;
             let counted = name == "zenoh_rx_network_message_dropped_payload_bytes_count"
                 && labels.contains(r#"reason="access-control""#)
-                && labels.contains(r#"message="put""#);
+                && (labels.contains(r#"message="put""#) || labels.contains(r#"message="delete""#));
             counted.then(|| value.trim().parse::<f64>().ok()).flatten()
         })
         .map(|count| count as u64)
         .sum()
 }
 
-/// Commands (`put`s on the command keys) that the access control of
-/// [`TransportConfig::commander`] rejected since the node opened, from any peer. Zenoh drops them
+/// Puts and deletes from peers that the access control of [`TransportConfig::access`] refused
+/// since the node opened: on any key, from any peer (the paired leader's wildcard puts too). Zenoh drops them
 /// before any subscriber sees them, and counts them; [`RejectedCommands::count`] asks the node's
 /// admin space for that count.
 #[derive(Clone)]
@@ -314,20 +554,34 @@ pub struct Node {
     session: zenoh::Session,
     keys: TeamKeys,
     malformed: Arc<AtomicU64>,
-    /// Whether access control guards the command keys (and so counts what it refuses).
+    /// Whether access control guards the node (and so counts what it refuses).
     access_control: bool,
 }
 
 impl Node {
     /// Opens a session with `config`.
     pub fn open(config: &TransportConfig) -> Result<Self, TransportError> {
+        Self::open_adjusted(config, |_| {})
+    }
+
+    /// As [`Node::open`], with `config`'s Zenoh configuration changed by `adjust` first: for
+    /// benches and tests that measure or attack a variant of the team's settings (the latency
+    /// bench's baseline, the access control this module had before it denied by default).
+    /// Programs use [`Node::open`].
+    #[doc(hidden)]
+    pub fn open_adjusted(
+        config: &TransportConfig,
+        adjust: impl FnOnce(&mut zenoh::Config),
+    ) -> Result<Self, TransportError> {
         let keys = TeamKeys::new(&config.team)?;
-        let session = zenoh::open(config.zenoh_config()?).wait().map_err(zenoh_error)?;
+        let mut zenoh_config = config.zenoh_config()?;
+        adjust(&mut zenoh_config);
+        let session = zenoh::open(zenoh_config).wait().map_err(zenoh_error)?;
         Ok(Self {
             session,
             keys,
             malformed: Arc::new(AtomicU64::new(0)),
-            access_control: config.commander.is_some(),
+            access_control: config.access.is_some(),
         })
     }
 
@@ -365,6 +619,26 @@ impl Node {
     /// A publisher of `M` on the simulation clock key (telemetry QoS).
     pub fn clock_publisher<M: Message>(&self) -> Result<Publisher<M>, TransportError> {
         self.publisher_on(self.keys.clock(), false)
+    }
+
+    /// A publisher of `M` on `robot`'s `topic` for a last message that must not be lost to
+    /// congestion (the follower's damping command): priority RealTime, and congestion control
+    /// Block, which waits for room in the link's queue instead of dropping. Zenoh closes a
+    /// link that stays blocked (5 s by default), so a put never waits for ever.
+    pub fn reliable_publisher<M: Message>(
+        &self,
+        robot: &str,
+        topic: Topic,
+    ) -> Result<Publisher<M>, TransportError> {
+        let publisher = self
+            .session
+            .declare_publisher(self.keys.key(robot, topic)?)
+            .congestion_control(CongestionControl::Block)
+            .priority(Priority::RealTime)
+            .express(true)
+            .wait()
+            .map_err(zenoh_error)?;
+        Ok(Publisher { publisher, writer: CdrWriter::new(), _message: PhantomData })
     }
 
     fn publisher_on<M: Message>(
@@ -490,7 +764,7 @@ mod tests {
             listen: listen.iter().map(|s| s.to_string()).collect(),
             connect: connect.iter().map(|s| s.to_string()).collect(),
             tls: None,
-            commander: None,
+            access: None,
         }
     }
 
@@ -527,17 +801,104 @@ mod tests {
         );
     }
 
+    fn pairing() -> Pairing {
+        Pairing {
+            follower: "follower".into(),
+            leader: "leader".into(),
+            bridge: Some("sim".into()),
+            drives: Some("lead".into()),
+        }
+    }
+
     #[test]
     fn the_access_control_block_is_accepted_by_zenoh() {
+        let access = Access { me: "follower".into(), pairings: vec![pairing()] };
         let mut c = config(&["tcp/127.0.0.1:7447"], &[]);
-        c.commander = Some(("follower".into(), "leader".into()));
+        c.access = Some(access.clone());
         let error = c.zenoh_config().unwrap_err();
-        assert!(matches!(error, TransportError::CommanderWithoutTls(_)), "{error}");
+        assert!(matches!(error, TransportError::AccessWithoutTls(_)), "{error}");
         // Zenoh only checks that the files exist when the link opens; any file will do here.
         let file = std::env::current_exe().unwrap();
         c.tls = Some(TlsFiles { ca: file.clone(), certificate: file.clone(), private_key: file });
-        c.zenoh_config().unwrap();
-        let text = access_control(&["tandem/blue/follower/cmd_vel".into()], "leader");
-        assert!(text.contains(r#"cert_common_names: ["leader"]"#), "{text}");
+        for me in ["follower", "leader", "sim"] {
+            c.access = Some(Access { me: me.into(), ..access.clone() });
+            c.zenoh_config().unwrap();
+        }
+        c.access = Some(Access { me: "intruder".into(), ..access });
+        let error = c.zenoh_config().unwrap_err().to_string();
+        assert!(error.contains("'intruder' is not a party"), "{error}");
+        c.access = None;
+        let error = c.zenoh_config().unwrap_err();
+        assert!(matches!(error, TransportError::TlsWithoutAccess), "{error}");
+    }
+
+    #[test]
+    fn endpoint_suffixes_are_refused() {
+        for bad in ["tls/127.0.0.1:7447#enable_mtls=false", "tcp/127.0.0.1:7447#iface=lo"] {
+            let error = config(&[bad], &[]).zenoh_config().unwrap_err();
+            assert!(matches!(error, TransportError::EndpointSuffix(_)), "{bad}: {error}");
+            assert!(error.to_string().contains(bad));
+        }
+    }
+
+    /// Every stream yields exactly its four rules, two at each end, and nothing else is allowed.
+    #[test]
+    fn each_stream_is_allowed_at_both_ends_and_nothing_more() {
+        let keys = TeamKeys::new("blue").unwrap();
+        let flows = pairing().flows(&keys).unwrap();
+        let names = ["follower", "leader", "sim"];
+        for me in names {
+            let mine = grants(me, &flows);
+            for g in &mine {
+                let put_in = g.direction == Direction::Ingress && g.kind == Kind::Put;
+                let put_out = g.direction == Direction::Egress && g.kind == Kind::Put;
+                let from = |f: &Flow| f.key == g.key && f.to == me;
+                let to = |f: &Flow| f.key == g.key && f.from == me;
+                let explained = match (g.direction, g.kind) {
+                    _ if put_in => flows.iter().any(|f| from(f) && f.from == g.peer),
+                    _ if put_out => flows.iter().any(|f| to(f) && f.to == g.peer),
+                    (Direction::Ingress, Kind::DeclareSubscriber) => {
+                        flows.iter().any(|f| to(f) && f.to == g.peer)
+                    }
+                    _ => flows
+                        .iter()
+                        .any(|f| from(f) && (f.from == g.peer || g.peer == ANY_TEAM_PEER)),
+                };
+                assert!(explained, "{me}: {g:?} is in no stream");
+                assert!(!g.key.contains('*'), "{me}: a wildcard allow rule {g:?}");
+            }
+            for f in flows.iter().filter(|f| f.to == me || f.from == me) {
+                let has = |peer: &str, direction, kind| {
+                    mine.iter().any(|g| {
+                        g.peer == peer
+                            && g.direction == direction
+                            && g.kind == kind
+                            && g.key == f.key
+                    })
+                };
+                if f.to == me {
+                    assert!(has(&f.from, Direction::Ingress, Kind::Put), "{me}: {f:?}");
+                    assert!(
+                        has(&f.from, Direction::Egress, Kind::DeclareSubscriber),
+                        "{me}: {f:?}"
+                    );
+                } else {
+                    assert!(has(&f.to, Direction::Egress, Kind::Put), "{me}: {f:?}");
+                    assert!(has(&f.to, Direction::Ingress, Kind::DeclareSubscriber), "{me}: {f:?}");
+                }
+            }
+            // No peer but the stream's sender may put to this node.
+            assert!(mine.iter().all(|g| !(g.peer == ANY_TEAM_PEER && g.kind == Kind::Put)));
+        }
+        // Only the leader commands the follower; only the bridge feeds its sensors and clock.
+        let senders = |suffix: &str| -> Vec<&str> {
+            flows.iter().filter(|f| f.key.ends_with(suffix)).map(|f| f.from.as_str()).collect()
+        };
+        assert_eq!(senders("/follower/cmd_vel"), ["leader"]);
+        assert_eq!(senders("/follower/heartbeat"), ["leader", "leader"]);
+        assert_eq!(senders("/robot/joint_states"), ["sim"]);
+        assert_eq!(senders("/clock"), ["sim"]);
+        assert_eq!(senders("/robot/joint_command"), ["follower"]);
+        assert_eq!(senders("/lead/robot/vendor_cmd_vel"), ["leader"]);
     }
 }

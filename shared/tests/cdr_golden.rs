@@ -196,6 +196,7 @@ fn heartbeat_aligns_its_sequence_after_the_frame_id() {
         header: Header::new(Time { sec: 7, nanosec: 8 }, "ld"),
         sequence: 0x0102_0304_0506_0708,
         round_trip_s: 0.5,
+        session: 0x1112_1314_1516_1718,
     };
     #[rustfmt::skip]
     let expected = [
@@ -208,9 +209,10 @@ fn heartbeat_aligns_its_sequence_after_the_frame_id() {
             0x00,                   // 15: 1 byte of padding to 16
             0x08, 0x07, 0x06, 0x05, 0x04, 0x03, 0x02, 0x01, // 16: sequence (uint64)
         ],
-        &F64_0_5, // 24: round_trip_s, ends at 32
+        &F64_0_5, // 24: round_trip_s
+        &[0x18, 0x17, 0x16, 0x15, 0x14, 0x13, 0x12, 0x11], // 32: session (uint64), ends at 40
     ]
     .concat();
-    assert_eq!(expected.len(), 4 + 32);
+    assert_eq!(expected.len(), 4 + 40);
     check_golden(&message, &expected);
 }

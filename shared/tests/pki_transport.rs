@@ -17,9 +17,9 @@ use tandem_shared::keys::Topic;
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{Twist, TwistStamped, Vector3};
 use tandem_shared::msg::std_msgs::Header;
-use tandem_shared::msg::tandem_msgs::{FollowerStatus, Heartbeat};
+use tandem_shared::msg::tandem_msgs::Heartbeat;
 use tandem_shared::pki::{self, PkiError};
-use tandem_shared::transport::{Node, TlsFiles, TransportConfig};
+use tandem_shared::transport::{Access, Node, Pairing, TlsFiles, TransportConfig};
 
 /// A fresh, empty directory for one test's certificates.
 fn temp_dir(name: &str) -> PathBuf {
@@ -29,6 +29,19 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// Follower "f" paired with the leader certificate "leader" (no bridge), as `me`.
+fn access(me: &str) -> Option<Access> {
+    Some(Access {
+        me: me.into(),
+        pairings: vec![Pairing {
+            follower: "f".into(),
+            leader: "leader".into(),
+            bridge: None,
+            drives: None,
+        }],
+    })
+}
+
 /// Follower "f" listening on `endpoint`, obeying only the certificate named "leader".
 fn follower(endpoint: &str, tls: TlsFiles) -> Node {
     Node::open(&TransportConfig {
@@ -36,19 +49,20 @@ fn follower(endpoint: &str, tls: TlsFiles) -> Node {
         listen: vec![endpoint.to_owned()],
         connect: vec![],
         tls: Some(tls),
-        commander: Some(("f".into(), "leader".into())),
+        access: access("f"),
     })
     .unwrap()
 }
 
-/// A node dialling `endpoint` with `tls`.
+/// A node dialling `endpoint` with `tls`, configured as f's leader (an intruder's node believes
+/// it is the leader too: only its certificate says otherwise).
 fn dialler(endpoint: &str, tls: TlsFiles) -> Node {
     Node::open(&TransportConfig {
         team: "test".into(),
         listen: vec![],
         connect: vec![endpoint.to_owned()],
         tls: Some(tls),
-        commander: None,
+        access: access("leader"),
     })
     .unwrap()
 }
@@ -70,6 +84,7 @@ fn heartbeat(sequence: u64) -> Heartbeat {
         header: Header::new(Time { sec: 1, nanosec: 2 }, "leader"),
         sequence,
         round_trip_s: -1.0,
+        session: 1,
     }
 }
 
@@ -137,51 +152,39 @@ fn a_valid_certificate_of_another_name_cannot_command() {
     wait_connected(&follower, &intruder);
 
     let commands = subscribe_commands(&follower);
-    let (status_tx, statuses) = mpsc::sync_channel(1024);
-    let _status = follower
-        .subscribe::<FollowerStatus, _>("f", Topic::Status, 1024, move |m| {
-            let _ = status_tx.try_send(m);
-        })
-        .unwrap();
     let mut heartbeats = intruder.publisher::<Heartbeat>("f", Topic::Heartbeat).unwrap();
     let mut twists = intruder.publisher::<TwistStamped>("f", Topic::CmdVel).unwrap();
-    let mut status = intruder.publisher::<FollowerStatus>("f", Topic::Status).unwrap();
+    let rejected = follower.rejected_commands();
 
-    // The link is up and the intruder's puts are routed: a non-command key arrives. Commands
-    // are sent in the same bursts, before the status, so by the time a status has arrived the
-    // commands sent with it have had every chance to.
-    let sent = FollowerStatus::default();
-    let mut bursts = 50;
-    let received = until_received(&statuses, || {
-        bursts += 1;
+    // The intruder's puts are routed once it knows the follower's subscriptions (which the
+    // follower shows every team peer, so that what they send is refused and counted): the first
+    // refusal says so.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while rejected.count().unwrap() == 0 {
+        assert!(Instant::now() < deadline, "no command of the intruder's reached the follower");
         heartbeats.put(&heartbeat(1)).unwrap();
         twists.put(&cmd_vel(1.0)).unwrap();
-        status.put(&sent).unwrap();
-    });
-    assert_eq!(received, sent);
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let before = rejected.count().unwrap();
     for _ in 0..50 {
         heartbeats.put(&heartbeat(2)).unwrap();
         twists.put(&cmd_vel(2.0)).unwrap();
-        status.put(&sent).unwrap();
         std::thread::sleep(Duration::from_millis(5));
     }
-    // One more status after the last commands: once it is here, so would they be.
-    while statuses.try_recv().is_ok() {}
-    until_received(&statuses, || status.put(&sent).unwrap());
-
     // Zenoh's access control drops the commands on ingress, before any application code: the
     // follower's subscribers never see them, nor does its malformed counter. Zenoh counts them,
-    // and the follower reads that count: at most two per burst; at least most of the 102 commands
-    // of the 50 bursts and of the one that brought the first status (the earlier bursts may have
-    // gone before the intruder knew of the follower's subscriptions, so were never sent, and the
-    // intruder's own congestion control drops rather than waits, so a loaded machine may lose
-    // a few on the way).
+    // and the follower reads that count: the 100 commands of the 50 bursts, less any the
+    // intruder's own congestion control dropped on a loaded machine (it drops, never waits).
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while rejected.count().unwrap() < before + 100 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let count = rejected.count().unwrap();
+    assert!((before + 80..=before + 100).contains(&count), "{count} rejected, {before} before");
     assert_eq!(commands.heartbeats.try_recv(), Err(mpsc::TryRecvError::Empty));
     assert_eq!(commands.cmd_vel.try_recv(), Err(mpsc::TryRecvError::Empty));
     assert_eq!(follower.malformed(), 0);
-    let rejected = follower.rejected_commands();
-    let count = rejected.count().unwrap();
-    assert!((80..=2 * bursts).contains(&count), "{count} rejected of {bursts} bursts");
     // The count survives the intruder's going: it counts since the node opened.
     intruder.close().unwrap();
     std::thread::sleep(Duration::from_millis(200));
@@ -302,7 +305,7 @@ fn no_peer_can_read_the_followers_admin_space() {
         listen: vec![],
         connect: vec![endpoint],
         tls: Some(pki::issue(&dir, "leader", &[]).unwrap()),
-        commander: None,
+        access: access("leader"),
     };
     let leader = zenoh::open(config.zenoh_config().unwrap()).wait().unwrap();
     wait_until_connected(|| follower.peer_count() > 0);

@@ -19,7 +19,11 @@ fn a_handle_with_reserved_buffers_writes_without_allocating() {
     let path =
         std::env::temp_dir().join(format!("tandem-shared-alloc-{}.mcap", std::process::id()));
     // The queue holds every message, so none is dropped whatever the writer thread's pace.
-    let options = RecorderOptions { queue_capacity: 256, flush_every: Duration::from_millis(1) };
+    let options = RecorderOptions {
+        queue_capacity: 256,
+        flush_every: Duration::from_millis(1),
+        ..Default::default()
+    };
     let recorder = RecorderThread::spawn(&path, options).unwrap();
     let handle = recorder.handle();
     let states = handle.channel::<JointState>("/joint_states").unwrap();

@@ -60,6 +60,7 @@ fn messages_from_several_threads_all_reach_the_file() {
     let options = RecorderOptions {
         queue_capacity: (THREADS * PER_TOPIC * 2 + THREADS) as usize,
         flush_every: Duration::from_millis(5),
+        ..Default::default()
     };
     let recorder = RecorderThread::spawn(&file.0, options).unwrap();
 

@@ -24,7 +24,7 @@ fn pair() -> (Node, Node) {
         listen: vec![endpoint.clone()],
         connect: vec![],
         tls: None,
-        commander: None,
+        access: None,
     })
     .unwrap();
     let leader = Node::open(&TransportConfig {
@@ -32,7 +32,7 @@ fn pair() -> (Node, Node) {
         listen: vec![],
         connect: vec![endpoint],
         tls: None,
-        commander: None,
+        access: None,
     })
     .unwrap();
     let deadline = Instant::now() + Duration::from_secs(10);
@@ -48,6 +48,7 @@ fn heartbeat(sequence: u64) -> Heartbeat {
         header: Header::new(Time { sec: 1, nanosec: 2 }, "leader"),
         sequence,
         round_trip_s: -1.0,
+        session: 1,
     }
 }
 

@@ -171,6 +171,10 @@ pub struct Heartbeat {
     pub sequence: u64,
     /// The last round trip the leader measured [s]; negative before the first echo.
     pub round_trip_s: f64,
+    /// The leader's session: a number it draws at start. A new one tells the follower that the
+    /// leader restarted, so that its clock and sequence start afresh (a restarted leader would
+    /// otherwise be locked out, its new stamps below the last command taken).
+    pub session: u64,
 }
 
 impl Message for Heartbeat {
@@ -184,6 +188,9 @@ std_msgs/Header header
 uint64 sequence
 # The last round trip the leader measured [s]; negative before the first echo.
 float64 round_trip_s
+# The leader's session, drawn at its start: a new one means the leader restarted, and its clock
+# and sequence start afresh.
+uint64 session
 ";
     const FIELD_TYPES: &'static [Definition] = &[Definition::of::<Header>()];
 
@@ -191,10 +198,16 @@ float64 round_trip_s
         self.header.write(w);
         w.write(self.sequence);
         w.write(self.round_trip_s);
+        w.write(self.session);
     }
 
     fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
-        Ok(Self { header: Header::read(r)?, sequence: r.read()?, round_trip_s: r.read()? })
+        Ok(Self {
+            header: Header::read(r)?,
+            sequence: r.read()?,
+            round_trip_s: r.read()?,
+            session: r.read()?,
+        })
     }
 }
 
@@ -222,8 +235,9 @@ pub struct FollowerStatus {
     pub commands_stale: u64,
     /// Commands dropped as older than one already taken.
     pub commands_out_of_order: u64,
-    /// Commands from a peer that may not command this follower (another certificate name),
-    /// rejected by the access control; 0 without access control (plain TCP on loopback).
+    /// Puts and deletes refused by the access control, on any key, from any peer: a peer that
+    /// may not command or feed this follower (another certificate name), or a wildcard key; 0
+    /// without access control (plain TCP on loopback).
     pub commands_rejected: u64,
     /// Payloads that did not decode (malformed, truncated, oversized) on any key.
     pub messages_malformed: u64,
@@ -235,6 +249,24 @@ pub struct FollowerStatus {
     pub tick_mean_s: f64,
     /// Longest tick since the last status [s].
     pub tick_max_s: f64,
+    /// The follower's recording has failed (a full disk, say): it records nothing more, and the
+    /// robot goes on.
+    pub recording_failed: bool,
+    /// Messages the recording dropped (its queue full, or after a failure).
+    pub recording_dropped: u64,
+    /// Commands dropped as stamped ahead of the leader's clock.
+    pub commands_future: u64,
+    /// Heartbeats dropped as stamped ahead of the leader's clock.
+    pub heartbeats_future: u64,
+    /// Leader sessions seen: 1 after the first heartbeat, one more per leader restart.
+    pub leader_sessions: u64,
+    /// Times the robot's clock went backwards (a restarted robot or simulator), recovered.
+    pub robot_clock_resets: u64,
+    /// Sensor sets refused: stamped too far ahead of the newest, older than it, or not tandem's
+    /// twelve joints.
+    pub sensors_refused: u64,
+    /// LiDAR clouds dropped unused: more than one arrived within a tick (the newest is kept).
+    pub clouds_dropped: u64,
 }
 
 impl FollowerStatus {
@@ -275,8 +307,8 @@ uint64 commands_accepted
 # Commands dropped as older than the command timeout, or than one already taken.
 uint64 commands_stale
 uint64 commands_out_of_order
-# Commands from a peer that may not command this follower (another certificate's name), rejected
-# by its access control; 0 without access control.
+# Puts and deletes refused by the access control, on any key, from any peer (another certificate's
+# name, or a wildcard key); 0 without access control.
 uint64 commands_rejected
 # Payloads that did not decode (malformed, truncated, oversized), on any key.
 uint64 messages_malformed
@@ -285,6 +317,21 @@ uint64 ticks
 uint64 ticks_over_budget
 float64 tick_mean_s
 float64 tick_max_s
+# The recording failed (a full disk, say) and records nothing more; the robot goes on.
+bool recording_failed
+# Messages the recording dropped (its queue full, or after a failure).
+uint64 recording_dropped
+# Commands and heartbeats dropped as stamped ahead of the leader's clock.
+uint64 commands_future
+uint64 heartbeats_future
+# Leader sessions seen: 1 after the first heartbeat, one more per leader restart.
+uint64 leader_sessions
+# Times the robot's clock went backwards (a restarted robot or simulator), recovered.
+uint64 robot_clock_resets
+# Sensor sets refused: stamped too far ahead of the newest, older than it, or not 12 joints.
+uint64 sensors_refused
+# LiDAR clouds dropped unused: more than one arrived within a tick (the newest is kept).
+uint64 clouds_dropped
 ";
     const FIELD_TYPES: &'static [Definition] = &[Definition::of::<Header>()];
 
@@ -309,6 +356,18 @@ float64 tick_max_s
         }
         w.write(self.tick_mean_s);
         w.write(self.tick_max_s);
+        w.write(self.recording_failed);
+        w.write(self.recording_dropped);
+        for count in [
+            self.commands_future,
+            self.heartbeats_future,
+            self.leader_sessions,
+            self.robot_clock_resets,
+            self.sensors_refused,
+            self.clouds_dropped,
+        ] {
+            w.write(count);
+        }
     }
 
     fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
@@ -329,6 +388,14 @@ float64 tick_max_s
             ticks_over_budget: r.read()?,
             tick_mean_s: r.read()?,
             tick_max_s: r.read()?,
+            recording_failed: r.read()?,
+            recording_dropped: r.read()?,
+            commands_future: r.read()?,
+            heartbeats_future: r.read()?,
+            leader_sessions: r.read()?,
+            robot_clock_resets: r.read()?,
+            sensors_refused: r.read()?,
+            clouds_dropped: r.read()?,
         })
     }
 }
@@ -483,6 +550,79 @@ uint32 points_self_filtered
             correction_mps2: r.read()?,
             points_in_crop: r.read()?,
             points_self_filtered: r.read()?,
+        })
+    }
+}
+
+/// `tandem_msgs/msg/CommandReceived`: a velocity command as the follower received it, and what
+/// it did with it, for the follower's recording: an incident can then be traced to the command
+/// that caused it, or to one that was refused.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CommandReceived {
+    /// `stamp`: the arrival on the follower's clock.
+    pub header: Header,
+    /// The command's own stamp, on the leader's clock [s].
+    pub sent_s: f64,
+    /// Forward, sideways and turning speed commanded [m/s, m/s, rad/s].
+    pub vx: f64,
+    /// Sideways [m/s].
+    pub vy: f64,
+    /// Turning [rad/s].
+    pub yaw_rate: f64,
+    /// One of the `VERDICT_*` constants.
+    pub verdict: u8,
+}
+
+impl CommandReceived {
+    /// Taken: the latest command.
+    pub const VERDICT_ACCEPTED: u8 = 0;
+    /// Refused: older than the command timeout, not finite, or before any heartbeat.
+    pub const VERDICT_STALE: u8 = 1;
+    /// Refused: stamped at or before a command already taken.
+    pub const VERDICT_OUT_OF_ORDER: u8 = 2;
+    /// Refused: stamped ahead of the leader's clock.
+    pub const VERDICT_FUTURE: u8 = 3;
+}
+
+impl Message for CommandReceived {
+    const TYPE: &'static str = "tandem_msgs/msg/CommandReceived";
+    const DEFINITION: &'static str = "\
+# A velocity command as the follower received it, and what it did with it.
+uint8 VERDICT_ACCEPTED=0
+uint8 VERDICT_STALE=1
+uint8 VERDICT_OUT_OF_ORDER=2
+uint8 VERDICT_FUTURE=3
+# header.stamp is the arrival on the follower's clock.
+std_msgs/Header header
+# The command's own stamp, on the leader's clock [s].
+float64 sent_s
+# Forward and sideways speed [m/s] and turning rate [rad/s], in the follower's base frame.
+float64 vx
+float64 vy
+float64 yaw_rate
+# ACCEPTED: taken. STALE: older than the timeout, not finite, or before any heartbeat.
+# OUT_OF_ORDER: stamped at or before one already taken. FUTURE: stamped ahead of the leader's
+# clock.
+uint8 verdict
+";
+    const FIELD_TYPES: &'static [Definition] = &[Definition::of::<Header>()];
+
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        for value in [self.sent_s, self.vx, self.vy, self.yaw_rate] {
+            w.write(value);
+        }
+        w.write(self.verdict);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self {
+            header: Header::read(r)?,
+            sent_s: r.read()?,
+            vx: r.read()?,
+            vy: r.read()?,
+            yaw_rate: r.read()?,
+            verdict: r.read()?,
         })
     }
 }

@@ -33,7 +33,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 mod shutdown;
 mod thread;
 
-pub use shutdown::shutdown_flag;
+pub use shutdown::{shutdown_flag, stop_flag};
 pub use thread::{Dropped, RecorderHandle, RecorderOptions, RecorderThread};
 
 /// Why recording failed. Every variant names the file.
@@ -193,6 +193,8 @@ static NEXT_RECORDER_ID: AtomicU64 = AtomicU64::new(0);
 pub struct McapRecorder {
     id: u64,
     path: PathBuf,
+    /// The file again, to sync what the writer has flushed.
+    file: File,
     writer: mcap::Writer<BufWriter<File>>,
     /// Schema id per message type, so channels of one type share one schema record.
     schemas: HashMap<&'static str, u16>,
@@ -219,9 +221,21 @@ impl McapRecorder {
 
     /// Creates (or truncates) the file at `path` and writes the MCAP header.
     pub fn create(path: impl AsRef<Path>) -> Result<Self, RecorderError> {
-        let path = path.as_ref().to_path_buf();
-        let file = File::create(&path)
-            .map_err(|source| RecorderError::Create { path: path.clone(), source })?;
+        Self::open(path.as_ref(), File::options().write(true).create(true).truncate(true))
+    }
+
+    /// As [`McapRecorder::create`], but refuses a file that exists (the error says so): an
+    /// earlier recording is never overwritten. Atomic: two runs given one path cannot both
+    /// write it.
+    pub fn create_new(path: impl AsRef<Path>) -> Result<Self, RecorderError> {
+        Self::open(path.as_ref(), File::options().write(true).create_new(true))
+    }
+
+    fn open(path: &Path, options: &std::fs::OpenOptions) -> Result<Self, RecorderError> {
+        let path = path.to_path_buf();
+        let create_error = |source| RecorderError::Create { path: path.clone(), source };
+        let file = options.open(&path).map_err(create_error)?;
+        let synced = file.try_clone().map_err(create_error)?;
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
             .compression(Some(mcap::Compression::Zstd))
@@ -232,6 +246,7 @@ impl McapRecorder {
         Ok(Self {
             id: NEXT_RECORDER_ID.fetch_add(1, Ordering::Relaxed),
             path,
+            file: synced,
             writer,
             schemas: HashMap::new(),
             topic_index: HashMap::new(),
@@ -339,6 +354,14 @@ impl McapRecorder {
     /// compress less well.
     pub fn flush(&mut self) -> Result<(), RecorderError> {
         self.writer.flush().map_err(|source| self.mcap_error(source))
+    }
+
+    /// Waits until the operating system has put what was flushed on the disk (`fdatasync`), so
+    /// that it survives a power cut too.
+    pub fn sync(&mut self) -> Result<(), RecorderError> {
+        self.file
+            .sync_data()
+            .map_err(|source| RecorderError::Flush { path: self.path.clone(), source })
     }
 
     /// Writes the summary and index, flushes the file and reports what it holds.

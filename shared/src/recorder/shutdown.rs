@@ -43,6 +43,20 @@ use std::sync::{Arc, Mutex, PoisonError};
 /// # }
 /// ```
 pub fn shutdown_flag() -> std::io::Result<Arc<AtomicBool>> {
+    install(true)
+}
+
+/// As [`shutdown_flag`], but no signal ever exits the process: every SIGINT and SIGTERM only
+/// sets the flag. For a program whose every way out must pass through its own last step: the
+/// follower, which leaves its robot in joint damping. A second Ctrl-C that exited at once
+/// would leave the motors holding their last command. Such a program must see the flag within a
+/// bounded time (the follower: 100 ms); SIGKILL still ends it. A process installs one kind of
+/// flag; the first call decides which, and later calls of either kind return the same flag.
+pub fn stop_flag() -> std::io::Result<Arc<AtomicBool>> {
+    install(false)
+}
+
+fn install(exit_on_second: bool) -> std::io::Result<Arc<AtomicBool>> {
     // A Mutex, not a OnceLock: installing can fail, and two first calls must not install twice.
     static FLAG: Mutex<Option<Arc<AtomicBool>>> = Mutex::new(None);
     let mut installed = FLAG.lock().unwrap_or_else(PoisonError::into_inner);
@@ -53,7 +67,9 @@ pub fn shutdown_flag() -> std::io::Result<Arc<AtomicBool>> {
     for (signal, status) in [(SIGINT, 130), (SIGTERM, 143)] {
         // Handlers run in the order installed: the exit first, so that it sees the flag as the
         // previous signal left it and the first signal only sets it.
-        signal_hook::flag::register_conditional_shutdown(signal, status, flag.clone())?;
+        if exit_on_second {
+            signal_hook::flag::register_conditional_shutdown(signal, status, flag.clone())?;
+        }
         signal_hook::flag::register(signal, flag.clone())?;
     }
     *installed = Some(flag.clone());

@@ -37,6 +37,13 @@ pub struct RecorderOptions {
     /// messages of this last interval. Shorter means smaller chunks, which compress less well.
     /// [`Duration::MAX`] flushes only when a chunk fills ([`McapRecorder::CHUNK_SIZE`]).
     pub flush_every: Duration,
+    /// Whether each flush also waits until the operating system has put the file on the disk
+    /// ([`McapRecorder::sync`]), so that a power cut loses at most the last interval too: for a
+    /// robot's recording, which should reconstruct an incident however it ended.
+    pub sync: bool,
+    /// Whether to refuse a file that exists ([`McapRecorder::create_new`]) rather than replace
+    /// it: a robot's earlier recording is evidence, never overwritten by the next run.
+    pub create_new: bool,
 }
 
 impl RecorderOptions {
@@ -52,6 +59,8 @@ impl Default for RecorderOptions {
         Self {
             queue_capacity: Self::DEFAULT_QUEUE_CAPACITY,
             flush_every: Self::DEFAULT_FLUSH_EVERY,
+            sync: false,
+            create_new: false,
         }
     }
 }
@@ -307,10 +316,15 @@ impl RecorderThread {
     /// The writer thread's name, as `top -H` and debuggers show it (15 bytes, Linux's limit).
     pub const THREAD_NAME: &'static str = "tandem-recorder";
 
-    /// Creates (or truncates) the file at `path`, on the calling thread so that failing to
-    /// create it is reported here, and starts the writer thread.
+    /// Creates (or truncates, unless [`RecorderOptions::create_new`]) the file at `path`, on the
+    /// calling thread so that failing to create it is reported here, and starts the writer
+    /// thread.
     pub fn spawn(path: impl AsRef<Path>, options: RecorderOptions) -> Result<Self, RecorderError> {
-        let recorder = McapRecorder::create(path)?;
+        let recorder = if options.create_new {
+            McapRecorder::create_new(path)?
+        } else {
+            McapRecorder::create(path)?
+        };
         let shared = Arc::new(Shared {
             path: recorder.path().to_owned(),
             recorder: recorder.id,
@@ -324,6 +338,7 @@ impl RecorderThread {
             queue,
             shared: shared.clone(),
             flush_every: options.flush_every,
+            sync: options.sync,
             error: None,
             unflushed: false,
         };
@@ -390,6 +405,7 @@ struct Writer {
     queue: Receiver<Command>,
     shared: Arc<Shared>,
     flush_every: Duration,
+    sync: bool,
     /// The first error; once set, nothing more is written and every message is dropped.
     error: Option<RecorderError>,
     /// Whether a message was written since the last flush: an idle recording does not flush.
@@ -454,7 +470,12 @@ impl Writer {
 
     fn flush(&mut self) {
         if self.unflushed && self.error.is_none() {
-            match self.recorder.flush() {
+            let flushed = self.recorder.flush();
+            let synced = flushed.and_then(|()| match self.sync {
+                true => self.recorder.sync(),
+                false => Ok(()),
+            });
+            match synced {
                 Ok(()) => self.unflushed = false,
                 Err(error) => self.fail(error),
             }
@@ -498,7 +519,8 @@ mod tests {
     fn a_full_queue_drops_and_counts_without_blocking() {
         let path = std::env::temp_dir()
             .join(format!("tandem-shared-queue-full-{}.mcap", std::process::id()));
-        let options = RecorderOptions { queue_capacity: 2, flush_every: Duration::MAX };
+        let options =
+            RecorderOptions { queue_capacity: 2, flush_every: Duration::MAX, ..Default::default() };
         let recorder = RecorderThread::spawn(&path, options).unwrap();
         let handle = recorder.handle();
         let imu = handle.channel::<Imu>("/imu").unwrap();

@@ -17,7 +17,8 @@ use tandem_shared::msg::nav_msgs::Odometry;
 use tandem_shared::msg::sensor_msgs::{Imu, JointState, PointCloud2, PointField};
 use tandem_shared::msg::std_msgs::Header;
 use tandem_shared::msg::tandem_msgs::{
-    CbfState, FollowerStatus, FootContacts, GaitState, Heartbeat, JointCommand, Scalars,
+    CbfState, CommandReceived, FollowerStatus, FootContacts, GaitState, Heartbeat, JointCommand,
+    Scalars,
 };
 use tandem_shared::robot::JOINT_NAMES;
 
@@ -60,7 +61,7 @@ pub(crate) fn wrench() -> Wrench {
 }
 
 /// How many message types `tandem_shared::msg` defines: [`visit_samples`] visits each once.
-pub(crate) const MESSAGE_TYPES: usize = 25;
+pub(crate) const MESSAGE_TYPES: usize = 26;
 
 /// Calls `visitor` with one sample of every message type, each on its own topic.
 pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
@@ -158,8 +159,24 @@ pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
         },
     );
     visitor.visit(
+        "/command_received",
+        CommandReceived {
+            header: header(""),
+            sent_s: 12.5,
+            vx: 0.5,
+            vy: -0.25,
+            yaw_rate: f64::MIN_POSITIVE,
+            verdict: CommandReceived::VERDICT_FUTURE,
+        },
+    );
+    visitor.visit(
         "/heartbeat",
-        Heartbeat { header: header("leader"), sequence: u64::MAX - 1, round_trip_s: 0.000_25 },
+        Heartbeat {
+            header: header("leader"),
+            sequence: u64::MAX - 1,
+            round_trip_s: 0.000_25,
+            session: u64::MAX,
+        },
     );
     visitor.visit(
         "/follower_status",
@@ -180,6 +197,14 @@ pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
             ticks_over_budget: 8,
             tick_mean_s: 6.5e-5,
             tick_max_s: 1.1e-3,
+            recording_failed: true,
+            recording_dropped: 16,
+            commands_future: 10,
+            heartbeats_future: 11,
+            leader_sessions: 12,
+            robot_clock_resets: 13,
+            sensors_refused: 14,
+            clouds_dropped: 15,
         },
     );
     visitor.visit(
