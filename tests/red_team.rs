@@ -195,6 +195,9 @@ fn attacks(team: &str, robot: &str) -> Vec<Attack> {
     };
     // Exact keys, with what a takeover would send on each.
     add("cmd_vel backwards", key(Topic::CmdVel), false, &backwards);
+    // A command of the leader's, as a replay would send it again (its bytes, its stamp).
+    let replayed = twist(0.5, Time { sec: 1, nanosec: 500_000_000 }).to_cdr();
+    add("cmd_vel replayed", key(Topic::CmdVel), false, &replayed);
     add("cmd_vel stamped ahead", key(Topic::CmdVel), false, &future_command);
     add("heartbeat stamped ahead", key(Topic::Heartbeat), false, &future_heartbeat);
     add("joint_states forged ahead", key(Topic::JointStates), false, &forged_joints);
@@ -347,19 +350,27 @@ fn the_paired_leader_and_the_bridge_are_held_to_their_own_keys() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A certificate of another CA, even under the paired leader's name, and a peer without any
-/// certificate (plain TCP, or TLS without a client certificate) never connect.
+/// A certificate of another CA, even under the paired leader's name and trusting the team's
+/// (public) CA certificate itself, and a peer without any certificate (plain TCP, or TLS
+/// without a client certificate) never connect, while a team certificate does in the same
+/// window.
 #[test]
 fn peers_without_a_team_certificate_never_connect() {
     let team = temp_dir("ca-team");
     let other = temp_dir("ca-other");
-    let [follower_tls, ..] = team_pki(&team);
+    let [follower_tls, _, _, intruder_tls] = team_pki(&team);
     pki::init(&other, TEAM).unwrap();
     let port = loopback::free_port();
     let endpoint = format!("tls/127.0.0.1:{port}");
     let follower = Follower::open(&endpoint, follower_tls);
-    let impostor = attacker(&endpoint, pki::issue(&other, LEADER, &[]).unwrap());
-    let bridge_impostor = attacker(&endpoint, pki::issue(&other, BRIDGE, &[]).unwrap());
+    // The impostors trust the team's CA, so the follower's certificate passes their check:
+    // only the follower's check of theirs can keep them out.
+    let forged = |name: &str| TlsFiles {
+        ca: team.join(pki::CA_CERTIFICATE),
+        ..pki::issue(&other, name, &[]).unwrap()
+    };
+    let impostor = attacker(&endpoint, forged(LEADER));
+    let bridge_impostor = attacker(&endpoint, forged(BRIDGE));
     // TLS with the team's CA to trust but no certificate of its own to show.
     let mut anonymous = zenoh::Config::default();
     for (key, value) in [
@@ -388,10 +399,16 @@ fn peers_without_a_team_certificate_never_connect() {
             session.put(key, twist(-0.5, FAR_AHEAD).to_cdr()).wait().unwrap();
             sent += 1;
         }
-        assert_eq!(follower.node.peer_count(), 0, "the follower accepted a peer");
+        assert!(follower.node.peer_count() <= 1, "the follower accepted a peer without one");
         std::thread::sleep(Duration::from_millis(20));
     }
     assert!(sent > 100, "{sent}");
+    // The control: a team certificate dialling the same endpoint in the same window connects.
+    let member = attacker(&endpoint, intruder_tls);
+    wait_until("a team certificate connects", || follower.node.peer_count() == 1);
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(follower.node.peer_count(), 1, "only the team certificate is connected");
+    member.close().wait().unwrap();
     assert_eq!(follower.arrivals.total(), 0);
     let _ = std::fs::remove_dir_all(&team);
     let _ = std::fs::remove_dir_all(&other);
@@ -511,4 +528,56 @@ fn walk_forward_passes_under_every_attack_at_once() {
     // Read once a second: within a second's worth of the final count.
     assert!(last_status.commands_rejected > rejected / 2, "status {last_status:?} of {rejected}");
     let _ = std::fs::remove_dir_all(out);
+}
+
+/// Zenoh reassembles no message larger than the transport's limit: a cloud over it from the
+/// robot's own bridge never reaches the follower's subscriber (had it been reassembled, the
+/// subscriber's own size check would have counted it malformed), while one under the limit
+/// but over the subscriber's is delivered and counted malformed, so the link does carry large
+/// messages. (Zenoh drops the oversized message while reassembling it, before its access
+/// control, and counts it nowhere: this attack shows in no counter of the follower's, only in
+/// costing it nothing.)
+#[test]
+fn no_message_beyond_the_largest_cloud_is_reassembled() {
+    use tandem_shared::transport::MAX_MESSAGE_BYTES;
+    let dir = temp_dir("size");
+    let [follower_tls, _, bridge_tls, _] = team_pki(&dir);
+    let endpoint = format!("tls/127.0.0.1:{}", loopback::free_port());
+    let follower = Follower::open(&endpoint, follower_tls);
+    // The bridge's own certificate, sending with congestion control Block: every fragment
+    // leaves, so what does not arrive was refused by the follower.
+    let bridge = attacker(&endpoint, bridge_tls);
+    let keys = TeamKeys::new(TEAM).unwrap();
+    let lidar = bridge
+        .declare_publisher(keys.key(FOLLOWER, Topic::Lidar).unwrap())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .wait()
+        .unwrap();
+    wait_until("the follower's subscription reaches the bridge", || {
+        lidar.matching_status().wait().unwrap().matching()
+    });
+    // A cloud of about `bytes` (12 bytes a point), checked to be what each phase needs.
+    let cloud_of = |bytes: usize| {
+        let points = vec![[1.0f32, 2.0, 3.0]; bytes / 12];
+        PointCloud2::from_xyz(header(Time::default()), &points).to_cdr()
+    };
+    assert!(cloud_of(MAX_MESSAGE_BYTES + 500_000).len() > MAX_MESSAGE_BYTES);
+    assert!((1_700_001..MAX_MESSAGE_BYTES).contains(&cloud_of(1_900_000).len()));
+    for _ in 0..3 {
+        lidar.put(cloud_of(MAX_MESSAGE_BYTES + 500_000)).wait().unwrap();
+    }
+    // A small cloud after them, on the same publisher: once it is here, they were handled.
+    wait_until("the marker cloud arrives after the oversized ones", || {
+        lidar.put(cloud_of(1600)).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+        follower.arrivals.0.lock().unwrap().contains_key("robot/lidar")
+    });
+    assert_eq!(follower.node.malformed(), 0, "an oversized message was reassembled");
+    // Under the link's limit, over the subscriber's: delivered, and counted malformed.
+    wait_until("a large cloud arrives", || {
+        lidar.put(cloud_of(1_900_000)).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+        follower.node.malformed() > 0
+    });
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -143,6 +143,12 @@ impl RunArgs {
             (Some(_), None) => anyhow::bail!(
                 "--tls-dir needs --leader NAME: over TLS the follower obeys only its paired leader"
             ),
+            (Some(_), Some(_)) if !self.connect.is_empty() && self.bridge.is_none() => {
+                anyhow::bail!(
+                    "--connect over TLS needs --bridge NAME: the certificate name of the program \
+                     serving this robot (the simulator's is sim), the only one whose sensors it takes"
+                )
+            }
             (None, Some(_)) => anyhow::bail!(
                 "--leader needs --tls-dir: the leader is known by its certificate, which plain TCP does not carry"
             ),

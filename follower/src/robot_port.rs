@@ -20,7 +20,7 @@
 
 use crate::port::{ImuReading, JointReadings, Sensors};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -154,12 +154,16 @@ pub const MAX_SENSOR_LEAP_S: f64 = 1.0;
 /// there; on a Go2 at 500 Hz, 10 ms.
 pub const CLOCK_CHANGE_AFTER: u32 = 5;
 
-/// Times the damping that ends a run is sent again after the first ([`RobotClient::damp`]).
+/// New sensor sets the damping that ends a run answers ([`RobotClient::damp`]).
 pub const DAMPING_REPEATS: usize = 5;
 
 /// How long [`RobotClient::damp`] waits for sensors to answer before sending again: a few
 /// control periods.
 pub const DAMPING_WAIT: Duration = Duration::from_millis(10);
+
+/// How long [`RobotClient::damp`] goes on answering at most: long enough for a simulator on a
+/// loaded machine to send its next sensors, short enough that a stop stays prompt.
+pub const DAMPING_DEADLINE: Duration = Duration::from_millis(500);
 
 /// A LiDAR cloud in the LiDAR's frame and its time on the robot's clock.
 pub struct Cloud {
@@ -174,13 +178,20 @@ pub struct Cloud {
 /// nothing).
 #[derive(Default)]
 struct CloudSlot {
-    cloud: Option<Cloud>,
-    dropped: u64,
+    cloud: Mutex<Option<Cloud>>,
+    /// Read by the control thread without a lock.
+    dropped: AtomicU64,
 }
 
 impl CloudSlot {
-    fn put(&mut self, cloud: Cloud) {
-        self.dropped += u64::from(self.cloud.replace(cloud).is_some());
+    fn put(&self, cloud: Cloud) {
+        let Ok(mut slot) = self.cloud.lock() else { return };
+        let replaced = slot.replace(cloud);
+        drop(slot);
+        // Freed outside the lock: the control thread's `try_lock` never waits for it.
+        if replaced.is_some() {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
     }
 }
 
@@ -204,8 +215,15 @@ struct Pairing {
     repeat_queued: Arc<AtomicBool>,
     /// Sets in a row stamped beyond [`MAX_SENSOR_LEAP_S`] ahead, or behind, the newest.
     off_clock_streak: u32,
-    dropped: u64,
-    refused: u64,
+    /// Counters the control thread reads without a lock.
+    counts: Arc<PortCounts>,
+}
+
+/// The port's counters, read by the control thread without a lock.
+#[derive(Default)]
+struct PortCounts {
+    dropped: AtomicU64,
+    refused: AtomicU64,
 }
 
 impl Pairing {
@@ -227,7 +245,7 @@ impl Pairing {
             self.off_clock_streak += 1;
             if self.off_clock_streak < CLOCK_CHANGE_AFTER {
                 (self.joints, self.imu) = (None, None);
-                self.refused += 1;
+                self.counts.refused.fetch_add(1, Ordering::Relaxed);
                 return;
             }
             // The robot's clock did change: its sets agree. Take them from here on; the
@@ -248,7 +266,7 @@ impl Pairing {
         let arrival = match sensors(joints, imu) {
             Ok(sensors) => Arrival::Sensors(sensors),
             Err(_) => {
-                self.refused += 1;
+                self.counts.refused.fetch_add(1, Ordering::Relaxed);
                 return;
             }
         };
@@ -256,7 +274,9 @@ impl Pairing {
         match sender.try_send(arrival) {
             Ok(()) => self.last_stamp = Some(stamp),
             // Not taken, so not the newest: the robot's next sending of it is new sensors again.
-            Err(TrySendError::Full(_)) => self.dropped += 1,
+            Err(TrySendError::Full(_)) => {
+                self.counts.dropped.fetch_add(1, Ordering::Relaxed);
+            }
             Err(TrySendError::Disconnected(_)) => {}
         }
     }
@@ -265,8 +285,8 @@ impl Pairing {
 /// The follower's side of the robot port over Zenoh.
 pub struct RobotClient {
     arrivals: Receiver<Arrival>,
-    clouds: Arc<Mutex<CloudSlot>>,
-    pairing: Arc<Mutex<Pairing>>,
+    clouds: Arc<CloudSlot>,
+    counts: Arc<PortCounts>,
     commands: Publisher<tandem_msgs::JointCommand>,
     /// The same key, for the damping that ends a run: never dropped for congestion.
     last_commands: Publisher<tandem_msgs::JointCommand>,
@@ -284,8 +304,10 @@ impl RobotClient {
     pub fn new(node: &Node, robot: &str) -> Result<Self, TransportError> {
         let (sender, arrivals) = std::sync::mpsc::sync_channel(SENSOR_QUEUE);
         let repeat_queued = Arc::new(AtomicBool::new(false));
+        let counts = Arc::new(PortCounts::default());
         let pairing = Arc::new(Mutex::new(Pairing {
             repeat_queued: Arc::clone(&repeat_queued),
+            counts: Arc::clone(&counts),
             ..Pairing::default()
         }));
         let (p, s) = (Arc::clone(&pairing), sender.clone());
@@ -307,7 +329,7 @@ impl RobotClient {
                 pairing.offer(&sender);
             }
         })?;
-        let clouds = Arc::new(Mutex::new(CloudSlot::default()));
+        let clouds = Arc::new(CloudSlot::default());
         let slot = Arc::clone(&clouds);
         let lidar =
             node.subscribe::<PointCloud2, _>(robot, Topic::Lidar, MAX_CLOUD_BYTES, move |m| {
@@ -315,15 +337,13 @@ impl RobotClient {
                 if let Ok(points) = m.xyz() {
                     let cloud =
                         Cloud { time_s: m.header.stamp.to_seconds(), points: points.collect() };
-                    if let Ok(mut slot) = slot.lock() {
-                        slot.put(cloud);
-                    }
+                    slot.put(cloud);
                 }
             })?;
         Ok(Self {
             arrivals,
             clouds,
-            pairing,
+            counts,
             commands: node.publisher(robot, Topic::JointCommand)?,
             last_commands: node.reliable_publisher(robot, Topic::JointCommand)?,
             command_message: tandem_msgs::JointCommand::default(),
@@ -363,12 +383,12 @@ impl RobotClient {
     /// The newest LiDAR cloud that has arrived since the last call, if any; never waits (a
     /// cloud being delivered right now is taken at the next call).
     pub fn cloud(&self) -> Option<Cloud> {
-        self.clouds.try_lock().ok().and_then(|mut slot| slot.cloud.take())
+        self.clouds.cloud.try_lock().ok().and_then(|mut slot| slot.take())
     }
 
     /// Clouds replaced by a newer one before the control thread took them.
     pub fn clouds_dropped(&self) -> u64 {
-        self.clouds.lock().map_or(0, |slot| slot.dropped)
+        self.clouds.dropped.load(Ordering::Relaxed)
     }
 
     /// Sends `command`, answering the sensors stamped `time_s`.
@@ -388,16 +408,22 @@ impl RobotClient {
     }
 
     /// Leaves the robot in `damping`, the run's last command, whatever ended the run: sent
-    /// reliably ([`Node::reliable_publisher`]) answering the last sensors (`time_s`), then
-    /// [`DAMPING_REPEATS`] times more, answering each sensor set that arrives within
-    /// [`DAMPING_WAIT`] (a simulator in lock-step) or the last one again. A lost first put, or
-    /// a robot that had not yet seen it, then still ends in damping. Every put is tried; the
-    /// first error is returned.
+    /// reliably ([`Node::reliable_publisher`]) answering the last sensors (`time_s`), then as the
+    /// answer to each new sensor set, until [`DAMPING_REPEATS`] new sets have been answered or
+    /// [`DAMPING_DEADLINE`] has passed; while none comes, the last answer is sent again every
+    /// [`DAMPING_WAIT`]. A robot then ends in damping whether it applies any command (a Go2)
+    /// or only the answer to its newest sensors (a simulator in lock-step, which has already
+    /// had the answer to the last ones). Every put is tried; the first error is returned.
     pub fn damp(&mut self, time_s: f64, damping: &JointCommand) -> Result<(), TransportError> {
         let mut result = self.send_reliably(time_s, damping);
-        for _ in 0..DAMPING_REPEATS {
+        let deadline = Instant::now() + DAMPING_DEADLINE;
+        let mut answered = 0;
+        while answered < DAMPING_REPEATS && Instant::now() < deadline {
             let time_s = match self.next(DAMPING_WAIT) {
-                Ok(Some(sensors)) => sensors.time_s,
+                Ok(Some(sensors)) => {
+                    answered += 1;
+                    sensors.time_s
+                }
                 _ => self.command_message.header.stamp.to_seconds(),
             };
             let sent = self.send_reliably(time_s, damping);
@@ -419,7 +445,8 @@ impl RobotClient {
     /// Sensor sets dropped because the control thread was behind, and sets refused: not
     /// tandem's 12 joints, or stamped off the robot's clock ([`MAX_SENSOR_LEAP_S`]).
     pub fn dropped_and_refused(&self) -> (u64, u64) {
-        self.pairing.lock().map_or((0, 0), |p| (p.dropped, p.refused))
+        let counts = &self.counts;
+        (counts.dropped.load(Ordering::Relaxed), counts.refused.load(Ordering::Relaxed))
     }
 }
 

@@ -33,7 +33,9 @@ use crate::config::FollowerConfig;
 use crate::controller::{Follower, FollowerError, FollowerStatus};
 use crate::model::RobotModel;
 use crate::port::{Controller, LeaderInput, Sensors, Telemetry};
-use crate::robot_port::{RobotClient, imu, joint_command_message, joint_state, vector3};
+use crate::robot_port::{
+    MAX_SENSOR_LEAP_S, RobotClient, imu, joint_command_message, joint_state, vector3,
+};
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -163,11 +165,13 @@ impl LeaderLink {
             node.subscribe::<Heartbeat, _>(robot, Topic::Heartbeat, MAX_LINK_BYTES, move |beat| {
                 // Echo first: the round trip should not include the bookkeeping.
                 let _ = echo.put(&beat);
+                // The clock is read under the monitor's lock, which a clock reset holds while it
+                // sets the new clock: no arrival is stamped on the old clock after a reset.
+                let Ok(mut monitor) = m.lock() else { return };
                 let now = f64::from_bits(c.load(Ordering::Relaxed));
-                if let Ok(mut monitor) = m.lock() {
-                    let sent = beat.header.stamp.to_seconds();
-                    monitor.on_heartbeat(now, sent, beat.sequence, beat.round_trip_s, beat.session);
-                }
+                let sent = beat.header.stamp.to_seconds();
+                monitor.on_heartbeat(now, sent, beat.sequence, beat.round_trip_s, beat.session);
+                drop(monitor);
                 if let Some((handle, channel)) = &heartbeat_recording {
                     // A full or failed recording counts its drops; the link goes on.
                     let _ = handle.write(channel, log_time_ns(now), &beat);
@@ -176,14 +180,12 @@ impl LeaderLink {
         let (m, c) = (Arc::clone(&monitor), Arc::clone(&clock));
         let commands =
             node.subscribe::<TwistStamped, _>(robot, Topic::CmdVel, MAX_LINK_BYTES, move |cmd| {
-                let now = f64::from_bits(c.load(Ordering::Relaxed));
                 let command = VelocityCommand::from_twist(&cmd.twist);
                 let sent_s = cmd.header.stamp.to_seconds();
-                let Ok(verdict) =
-                    m.lock().map(|mut monitor| monitor.on_command(now, sent_s, command))
-                else {
-                    return;
-                };
+                let Ok(mut monitor) = m.lock() else { return };
+                let now = f64::from_bits(c.load(Ordering::Relaxed));
+                let verdict = monitor.on_command(now, sent_s, command);
+                drop(monitor);
                 if let Some(r) = &recording {
                     let received = CommandReceived {
                         header: Header::new(Time::from_seconds(now.max(0.0)), ""),
@@ -215,9 +217,11 @@ impl LeaderLink {
         (input, monitor.leader_alive(time_s))
     }
 
-    /// The robot's clock went backwards ([`LinkMonitor::clock_reset`]).
-    pub fn clock_reset(&self) {
+    /// The robot's clock changed, to `time_s` ([`LinkMonitor::clock_reset`]): the new clock is
+    /// set under the monitor's lock, so every arrival from here on is stamped on it.
+    pub fn clock_reset(&self, time_s: f64) {
         if let Ok(mut monitor) = self.monitor.lock() {
+            self.clock.store(time_s.to_bits(), Ordering::Relaxed);
             monitor.clock_reset();
         }
     }
@@ -251,9 +255,11 @@ struct Snapshot {
     clouds_dropped: u64,
 }
 
-/// Telemetry snapshots and recorded ticks waiting for the telemetry thread: a second of ticks
-/// at 500 Hz.
-const TELEMETRY_QUEUE: usize = 512;
+/// Telemetry snapshots waiting for the telemetry thread.
+const TELEMETRY_QUEUE: usize = 64;
+
+/// Ticks waiting to be recorded: a second at 500 Hz.
+const TICK_QUEUE: usize = 512;
 
 /// How often the telemetry thread asks Zenoh for the count of rejected commands.
 const REJECTED_EVERY: Duration = Duration::from_secs(1);
@@ -345,10 +351,11 @@ struct TickSample {
     command: JointCommand,
 }
 
-/// What the control thread hands the telemetry thread.
-enum Sample {
-    Snapshot(Snapshot),
-    Tick(TickSample),
+/// What the control thread hands the telemetry thread, in two queues so that a burst of ticks
+/// to record never crowds out the status.
+struct Queues {
+    snapshots: SyncSender<Snapshot>,
+    ticks: SyncSender<TickSample>,
 }
 
 impl TelemetrySink {
@@ -461,15 +468,28 @@ impl TelemetrySink {
         }
     }
 
-    fn run(mut self, samples: Receiver<Sample>) -> Result<(), RecorderError> {
-        for sample in samples {
-            match sample {
-                Sample::Snapshot(snapshot) => self.publish(&snapshot),
-                Sample::Tick(tick) => {
-                    if let Some(r) = &self.recorder {
-                        r.tick(&tick);
-                    }
+    fn run(
+        mut self,
+        snapshots: &Receiver<Snapshot>,
+        ticks: &Receiver<TickSample>,
+    ) -> Result<(), RecorderError> {
+        use std::sync::mpsc::RecvTimeoutError;
+        loop {
+            let ended = match snapshots.recv_timeout(Duration::from_millis(20)) {
+                Ok(snapshot) => {
+                    self.publish(&snapshot);
+                    false
                 }
+                Err(RecvTimeoutError::Timeout) => false,
+                Err(RecvTimeoutError::Disconnected) => true,
+            };
+            for tick in ticks.try_iter() {
+                if let Some(r) = &self.recorder {
+                    r.tick(&tick);
+                }
+            }
+            if ended {
+                break;
             }
         }
         if let Some(r) = self.recorder {
@@ -495,11 +515,12 @@ pub fn run(
     };
     let link_recording = recording.as_ref().map(Recording::link);
     let sink = TelemetrySink::new(&node, &options.robot, recording)?;
-    let (snapshots, receiver): (SyncSender<Sample>, _) =
-        std::sync::mpsc::sync_channel(TELEMETRY_QUEUE);
+    let (snapshots, receiver) = std::sync::mpsc::sync_channel(TELEMETRY_QUEUE);
+    let (ticks, tick_receiver) = std::sync::mpsc::sync_channel(TICK_QUEUE);
+    let queues = Queues { snapshots, ticks };
     let telemetry = std::thread::Builder::new()
         .name("telemetry".into())
-        .spawn(move || sink.run(receiver))
+        .spawn(move || sink.run(&receiver, &tick_receiver))
         .map_err(|e| RuntimeError::Telemetry(e.to_string()))?;
     let leader = LeaderLink::new(&node, &options.robot, &config, link_recording)?;
     let mut robot = RobotClient::new(&node, &options.robot)?;
@@ -511,26 +532,28 @@ pub fn run(
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         control_loop(
             &config,
+            model,
             &mut follower,
             &mut robot,
             &leader,
             &node,
-            &snapshots,
+            &queues,
             options,
             shutdown,
             &mut report,
         )
     }));
     let damped = robot.damp(report.time_s, &damping);
+    // The recording is finished before a panic goes on: it holds what led to it.
+    drop(queues);
+    let recorded = telemetry.join();
     let outcome = match outcome {
         Ok(outcome) => outcome,
         Err(panic) => std::panic::resume_unwind(panic),
     };
-    drop(snapshots);
-    let recorded = telemetry.join();
     let status = follower.status();
-    report.ticks = status.ticks;
-    report.fallbacks = status.fallbacks;
+    report.ticks += status.ticks;
+    report.fallbacks += status.fallbacks;
     report.link = leader.health().0;
     report.malformed = node.malformed();
     report.answers_repeated = robot.answers_repeated();
@@ -553,11 +576,12 @@ pub fn run(
 #[expect(clippy::too_many_arguments, reason = "the run's parts, borrowed for its one loop")]
 fn control_loop(
     config: &FollowerConfig,
+    model: &RobotModel,
     follower: &mut Follower,
     robot: &mut RobotClient,
     leader: &LeaderLink,
     node: &Node,
-    snapshots: &SyncSender<Sample>,
+    queues: &Queues,
     options: &RuntimeOptions,
     shutdown: &AtomicBool,
     report: &mut RunReport,
@@ -573,10 +597,17 @@ fn control_loop(
     while !shutdown.load(Ordering::Relaxed) {
         let Some(sensors) = robot.next(Duration::from_millis(100))? else { continue };
         let now = sensors.time_s;
-        if last_s.is_some_and(|last| now < last) {
-            // The robot's clock went backwards (a restarted robot or simulator): the port has
-            // taken its new clock, and so must every time kept on the old one.
-            leader.clock_reset();
+        if last_s.is_some_and(|last| now < last || now - last > MAX_SENSOR_LEAP_S) {
+            // The robot's clock changed (a restarted robot or simulator): the port has taken
+            // its new clock after a few sets that agree, and every time kept on the old one is
+            // void: the leader link's, and the controller's (its gait and plans, its filters,
+            // the CBF's last cloud). The controller starts afresh, as at start-up: its counts
+            // go on in the report.
+            let status = follower.status();
+            (report.ticks, report.fallbacks) =
+                (report.ticks + status.ticks, report.fallbacks + status.fallbacks);
+            *follower = Follower::new(config.clone(), model)?;
+            leader.clock_reset(now);
             report.robot_clock_resets += 1;
             start_s = Some(now);
         }
@@ -600,7 +631,7 @@ fn control_loop(
             && follower.status().ticks.is_multiple_of(options.record_every)
         {
             let tick = TickSample { time_s: now, sensors, command };
-            if snapshots.try_send(Sample::Tick(tick)).is_err() {
+            if queues.ticks.try_send(tick).is_err() {
                 report.telemetry_dropped += 1;
             }
         }
@@ -638,7 +669,7 @@ fn control_loop(
                 sensors_refused: robot.dropped_and_refused().1,
                 clouds_dropped: robot.clouds_dropped(),
             };
-            if snapshots.try_send(Sample::Snapshot(snapshot)).is_err() {
+            if queues.snapshots.try_send(snapshot).is_err() {
                 report.telemetry_dropped += 1;
             }
             (tick_sum_s, tick_max_s, ticks_in_window) = (0.0, 0.0, 0);

@@ -249,7 +249,10 @@ struct FollowerProcess {
     answers: mpsc::Receiver<tandem_msgs::JointCommand>,
     _answers: tandem_shared::transport::Subscription,
     time_s: f64,
-    last: Option<tandem_msgs::JointCommand>,
+    /// The last answer to the sensors the robot was waiting on: what it applied.
+    applied: Option<tandem_msgs::JointCommand>,
+    /// Whether a command other than damping was applied (the controller ran).
+    controlled: bool,
 }
 
 impl FollowerProcess {
@@ -286,21 +289,37 @@ impl FollowerProcess {
             })
             .unwrap();
         let robot = Robot::new(&robot_node);
-        Self { child, robot, robot_node, answers, _answers: subscription, time_s: 0.0, last: None }
+        Self {
+            child,
+            robot,
+            robot_node,
+            answers,
+            _answers: subscription,
+            time_s: 0.0,
+            applied: None,
+            controlled: false,
+        }
     }
 
-    /// One step of the lock-step: sensors out, and the answer if it comes within 20 ms.
+    /// One step of the lock-step: sensors out, and the answer if it comes within 20 ms. The
+    /// robot applies only an answer to the sensors it waits on (as the simulator does).
     fn step(&mut self) {
         self.robot.send(self.time_s);
-        if let Ok(answer) = self.answers.recv_timeout(Duration::from_millis(20)) {
-            if answer.header.stamp == Time::from_seconds(self.time_s) {
-                self.time_s += 0.002;
-            }
-            self.last = Some(answer);
-            while let Ok(answer) = self.answers.try_recv() {
-                self.last = Some(answer);
-            }
+        let Ok(first) = self.answers.recv_timeout(Duration::from_millis(20)) else { return };
+        let rest: Vec<_> = self.answers.try_iter().collect();
+        for answer in std::iter::once(first).chain(rest) {
+            self.take(answer);
         }
+    }
+
+    fn take(&mut self, answer: tandem_msgs::JointCommand) {
+        if answer.header.stamp != Time::from_seconds(self.time_s) {
+            return;
+        }
+        self.time_s += 0.002;
+        let damping = JointCommand { kd: [2.0; 12], ..JointCommand::OFF };
+        self.controlled |= robot_port::joint_command(&answer) != damping;
+        self.applied = Some(answer);
     }
 
     fn signal(&self, signal: &str) {
@@ -321,7 +340,7 @@ impl FollowerProcess {
         };
         std::thread::sleep(Duration::from_millis(200));
         while let Ok(answer) = self.answers.try_recv() {
-            self.last = Some(answer);
+            self.take(answer);
         }
         (status, std::io::read_to_string(self.child.stderr.take().unwrap()).unwrap())
     }
@@ -340,7 +359,8 @@ fn a_double_sigint_still_leaves_the_robot_damped() {
     follower.signal("-INT");
     let (status, stderr) = follower.serve_until_exit();
     assert_eq!(status.code(), Some(0), "{stderr}");
-    let last = robot_port::joint_command(&follower.last.clone().expect("the follower answered"));
+    assert!(follower.controlled, "the controller ran before the signals");
+    let last = robot_port::joint_command(&follower.applied.clone().expect("an answer applied"));
     let damping = JointCommand { kd: [2.0; 12], ..JointCommand::OFF };
     assert_eq!(last, damping, "the robot's last command\n{stderr}");
 }
@@ -385,7 +405,7 @@ fn a_failed_recording_shows_in_the_status_and_control_goes_on() {
     // The run ends with the recording's error (exit 3), the robot damped all the same.
     assert_eq!(status.code(), Some(3), "{stderr}");
     assert!(stderr.contains("File too large") && stderr.contains(&record), "{stderr}");
-    let last = robot_port::joint_command(&follower.last.clone().unwrap());
+    let last = robot_port::joint_command(&follower.applied.clone().unwrap());
     assert_eq!(last, JointCommand { kd: [2.0; 12], ..JointCommand::OFF });
 
     // The file is there now: a second run refuses it, naming it, and leaves it as it was.
@@ -399,4 +419,28 @@ fn a_failed_recording_shows_in_the_status_and_control_goes_on() {
     assert!(stderr.contains(&record) && stderr.contains("exists"), "{stderr}");
     assert_eq!(std::fs::read(&path).unwrap(), before);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A robot whose clock restarts (a simulator restarted under a running follower): after the
+/// port's few agreeing sets, the follower takes the new clock, starts its controller afresh and
+/// goes on answering; its exit line counts the reset.
+#[test]
+fn a_robot_clock_that_restarts_is_taken_and_the_controller_starts_afresh() {
+    let mut follower = FollowerProcess::start("clock-test", &[], &[]);
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while follower.time_s < 0.5 {
+        follower.step();
+        assert!(Instant::now() < deadline, "the follower never ran");
+    }
+    follower.time_s = 0.0;
+    follower.controlled = false;
+    while follower.time_s < 0.5 {
+        follower.step();
+        assert!(Instant::now() < deadline, "the follower did not take the new clock");
+    }
+    assert!(follower.controlled, "the controller runs on the new clock");
+    follower.signal("-INT");
+    let (status, stderr) = follower.serve_until_exit();
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains(" 1 robot clock resets"), "{stderr}");
 }

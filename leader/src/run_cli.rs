@@ -183,6 +183,13 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
         };
         tandem_shared::transport::log_from_env()?;
         let shutdown = tandem_shared::recorder::shutdown_flag()?;
+        // Before the source: the keyboard's raw mode starts with it.
+        if options.transport.is_plain_loopback() && !args.quiet {
+            eprintln!(
+                "tandem-leader: plain TCP on loopback: the link is neither encrypted nor \
+                 authenticated (fine for a simulation on this machine; use --tls-dir otherwise)"
+            );
+        }
         Ok((source(&args, limits)?, options, shutdown))
     };
     let (mut source, options, shutdown) = match setup() {

@@ -541,14 +541,18 @@ fn latency(c: &mut Criterion) {
         let follower_runtime = std::env::var(RUNTIME_ENV).ok();
         let (processes_p50, processes_p99) =
             paced_across_processes(Some(follower_runtime.as_deref().unwrap_or(FOLLOWER_RUNTIME)));
-        let (old_p50, old_p99) = paced("zenoh, mutual tls, allow-by-default rules", &mut tls_old);
-        let (new_p50, new_p99) = paced("zenoh, mutual tls, deny-by-default rules", &mut tls_new);
+        // Alternately, twice, so that neither rule set always runs on a warmer or quieter
+        // machine than the other.
         let micros = |a: Duration, b: Duration| (a.as_secs_f64() - b.as_secs_f64()) * 1e6;
-        eprintln!(
-            "mutual tls, deny-by-default minus allow-by-default: p50 {:+.1} µs, p99 {:+.1} µs",
-            micros(new_p50, old_p50),
-            micros(new_p99, old_p99),
-        );
+        for _ in 0..2 {
+            let (old_p50, old_p99) = paced("zenoh, mutual tls, allow-by-default", &mut tls_old);
+            let (new_p50, new_p99) = paced("zenoh, mutual tls, deny-by-default", &mut tls_new);
+            eprintln!(
+                "mutual tls, deny-by-default minus allow-by-default: p50 {:+.1} µs, p99 {:+.1} µs",
+                micros(new_p50, old_p50),
+                micros(new_p99, old_p99),
+            );
+        }
         let (reference_p50, reference_p99) = paced("sync_channel (reference)", &mut reference);
         let (tcp_p50, tcp_p99) = paced("plain tcp (reference)", &mut tcp);
         let ratio = |a: Duration, b: Duration| a.as_secs_f64() / b.as_secs_f64();

@@ -289,7 +289,9 @@ impl LinkMonitor {
 
     /// Whether a heartbeat came within the timeout before `local_s`.
     pub fn leader_alive(&self, local_s: f64) -> bool {
-        self.last_heartbeat_local_s.is_some_and(|t| local_s - t <= self.timeout_s)
+        // A heartbeat "after" now (stamped on a clock that has since gone back) is no sign of
+        // life: only 0 ≤ elapsed ≤ timeout counts.
+        self.last_heartbeat_local_s.is_some_and(|t| (0.0..=self.timeout_s).contains(&(local_s - t)))
     }
 
     /// The latest command and its age at `local_s`, while the leader is alive; `None` when it

@@ -125,6 +125,9 @@ pub enum TransportError {
         "endpoint '{0}': a '#' suffix could override the team's TLS settings; give only proto/HOST:PORT"
     )]
     EndpointSuffix(String),
+    /// A pairing whose follower, leader and bridge are not three distinct names.
+    #[error("pairing {0}: the follower, its leader and its bridge need distinct certificate names")]
+    PairingNames(String),
     /// A node that takes part in a pairing under another name, or none.
     #[error("access control: '{me}' is not a party to the pairing of follower '{follower}'")]
     NotAParty {
@@ -210,13 +213,20 @@ const TELEMETRY: [Topic; 5] =
 impl Pairing {
     /// Every stream of the pairing (module doc, the rule table). Anything not listed is refused
     /// by every node: other keys, other senders, wildcard keys, deletes, queries.
-    pub fn flows(&self, keys: &TeamKeys) -> Result<Vec<Flow>, NameError> {
+    pub fn flows(&self, keys: &TeamKeys) -> Result<Vec<Flow>, TransportError> {
         let (follower, leader) = (self.follower.as_str(), self.leader.as_str());
         let mut flows = Vec::new();
         let mut add = |from: &str, to: &str, key: String| {
             flows.push(Flow { from: from.to_owned(), to: to.to_owned(), key });
         };
         keys.key(leader, Topic::Status)?;
+        let names = [Some(follower), Some(leader), self.bridge.as_deref()];
+        if names.iter().flatten().any(|name| *name == ANY_TEAM_PEER)
+            || follower == leader
+            || self.bridge.as_deref().is_some_and(|bridge| bridge == follower || bridge == leader)
+        {
+            return Err(TransportError::PairingNames(format!("{names:?}")));
+        }
         for topic in [Topic::CmdVel, Topic::Heartbeat] {
             add(leader, follower, keys.key(follower, topic)?);
         }
@@ -397,7 +407,8 @@ enum Kind {
 }
 
 /// The subject that matches every peer (under mutual TLS, every holder of a team certificate).
-const ANY_TEAM_PEER: &str = "any_team_peer";
+/// Not a valid node name (`*` is outside the names' alphabet), so no pairing can name it.
+const ANY_TEAM_PEER: &str = "*";
 
 /// One allow rule of a node: `peer` (a certificate name, or [`ANY_TEAM_PEER`]) may exchange
 /// `kind` on `key` in `direction`.
@@ -830,6 +841,26 @@ mod tests {
         c.access = None;
         let error = c.zenoh_config().unwrap_err();
         assert!(matches!(error, TransportError::TlsWithoutAccess), "{error}");
+    }
+
+    /// A pairing whose names coincide would merge two roles' rules into one subject (a bridge
+    /// named like the leader could command), and no name can be the subject of every peer.
+    #[test]
+    fn a_pairing_needs_three_distinct_valid_names() {
+        let keys = TeamKeys::new("blue").unwrap();
+        let bad = [
+            Pairing { leader: "follower".into(), ..pairing() },
+            Pairing { bridge: Some("leader".into()), ..pairing() },
+            Pairing { bridge: Some("follower".into()), ..pairing() },
+        ];
+        for pairing in bad {
+            let error = pairing.flows(&keys).unwrap_err();
+            assert!(matches!(error, TransportError::PairingNames(_)), "{pairing:?}: {error}");
+        }
+        for name in [ANY_TEAM_PEER, "any_team_peer*"] {
+            assert!(Pairing { leader: name.into(), ..pairing() }.flows(&keys).is_err(), "{name}");
+        }
+        assert!(Pairing { bridge: None, ..pairing() }.flows(&keys).is_ok());
     }
 
     #[test]

@@ -166,7 +166,16 @@ fn a_valid_certificate_of_another_name_cannot_command() {
         twists.put(&cmd_vel(1.0)).unwrap();
         std::thread::sleep(Duration::from_millis(5));
     }
-    let before = rejected.count().unwrap();
+    // Until the probes still in flight are counted too.
+    let mut before = rejected.count().unwrap();
+    loop {
+        std::thread::sleep(Duration::from_millis(200));
+        let now = rejected.count().unwrap();
+        if now == before {
+            break;
+        }
+        before = now;
+    }
     for _ in 0..50 {
         heartbeats.put(&heartbeat(2)).unwrap();
         twists.put(&cmd_vel(2.0)).unwrap();
