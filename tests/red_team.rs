@@ -11,7 +11,9 @@
 //! equal the count sent: 0 taken, all counted.
 //!
 //! `TANDEM_RED_TEAM_PUTS` sets the puts per attack (default 200); the closing figures of the
-//! issue were measured with 10 000.
+//! issue were measured with 10 000 (`TANDEM_RED_TEAM_PUTS=10000 cargo test -p tandem-tests
+//! --test red_team -- --nocapture` prints the table). The walk under attack runs the follower
+//! and leader binaries, which must be built and current (`cargo test --workspace` builds them).
 
 #[allow(dead_code)]
 #[path = "../shared/tests/common/loopback.rs"]

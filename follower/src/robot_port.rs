@@ -14,8 +14,8 @@
 //!
 //! The robot's stamps are the follower's clock, so the port guards them: a set stamped behind
 //! the newest, or more than [`MAX_SENSOR_LEAP_S`] ahead of it, is refused and counted, until
-//! [`CLOCK_CHANGE_AFTER`] sets in a row agree that the robot's clock changed (a restarted
-//! simulator); then the port takes the new clock. Clouds wait in a one-place slot: a tick takes
+//! [`CLOCK_CHANGE_AFTER`] sets in a row have been off it (a restarted simulator); then the port
+//! takes the new clock. Clouds wait in a one-place slot: a tick takes
 //! the newest, and one replaced unseen is counted as dropped.
 
 use crate::port::{ImuReading, JointReadings, Sensors};
@@ -148,8 +148,9 @@ const MAX_CLOUD_BYTES: usize = 1_700_000;
 /// broken stamp: taken, it would make every honest set "older" and dropped.
 pub const MAX_SENSOR_LEAP_S: f64 = 1.0;
 
-/// Sensor sets in a row that must agree before the port believes the robot's clock changed: a
-/// leap ahead beyond [`MAX_SENSOR_LEAP_S`], or a step back (a restarted robot or simulator).
+/// Sensor sets in a row off the clock (each a leap ahead beyond [`MAX_SENSOR_LEAP_S`] or a
+/// step back from the newest taken) before the port believes the robot's clock changed (a
+/// restarted robot or simulator) and takes the last of them.
 /// In lock-step the simulator repeats unanswered sensors every 100 ms, so this is half a second
 /// there; on a Go2 at 500 Hz, 10 ms.
 pub const CLOCK_CHANGE_AFTER: u32 = 5;
@@ -248,8 +249,9 @@ impl Pairing {
                 self.counts.refused.fetch_add(1, Ordering::Relaxed);
                 return;
             }
-            // The robot's clock did change: its sets agree. Take them from here on; the
-            // control thread sees its time step back (or ahead) and says so.
+            // The robot's clock did change: every set for a while has been off the old one. Take
+            // this one, and the new clock from here on; the control thread sees its time step
+            // back (or ahead), starts its controller afresh and counts it.
             self.last_stamp = None;
         }
         self.off_clock_streak = 0;

@@ -23,7 +23,8 @@
 //! - Time that no peer steers: liveness and command age run on the robot's clock, which only
 //!   the robot's bridge may publish (the transport's access control), and the port refuses
 //!   sensor sets stamped off that clock. A clock that goes backwards (a restarted simulator) is
-//!   taken after a few sets that agree, counted, and the leader link forgets its old times.
+//!   taken after a few sets off the old one, counted, and the controller and the leader link
+//!   start afresh.
 //! - At most one LiDAR cloud per tick, the newest; older ones are dropped and counted.
 //! - The tick itself allocates nothing (`scenarios/tests/follower.rs` proves it); around it,
 //!   this loop copies the joint command into Zenoh's buffer when it sends it, and a LiDAR cloud
@@ -599,8 +600,8 @@ fn control_loop(
         let now = sensors.time_s;
         if last_s.is_some_and(|last| now < last || now - last > MAX_SENSOR_LEAP_S) {
             // The robot's clock changed (a restarted robot or simulator): the port has taken
-            // its new clock after a few sets that agree, and every time kept on the old one is
-            // void: the leader link's, and the controller's (its gait and plans, its filters,
+            // its new clock after a few sets off the old one, and every time kept on the old
+            // one is void: the leader link's, and the controller's (its gait and plans, its filters,
             // the CBF's last cloud). The controller starts afresh, as at start-up: its counts
             // go on in the report.
             let status = follower.status();

@@ -167,8 +167,8 @@ fn micros(time_s: f64) -> i64 {
 }
 
 /// Sensor sets stamped a leap ahead, or behind, the robot's clock are refused and counted, one
-/// by one; only [`robot_port::CLOCK_CHANGE_AFTER`] in a row that agree move the port to the new
-/// clock (a restarted simulator). One forged set stamped far ahead would otherwise make every
+/// by one; only [`robot_port::CLOCK_CHANGE_AFTER`] in a row off the clock move the port to the
+/// new clock (a restarted simulator). One forged set stamped far ahead would otherwise make every
 /// honest one "older" and dropped.
 #[test]
 fn sensors_off_the_robots_clock_are_refused_until_a_new_clock_is_clear() {
@@ -191,7 +191,7 @@ fn sensors_off_the_robots_clock_are_refused_until_a_new_clock_is_clear() {
     robot.send(10.004);
     assert_eq!(client.next(wait).unwrap().map(|s| micros(s.time_s)), Some(micros(10.004)));
     assert_eq!(client.dropped_and_refused(), (0, u64::from(after)));
-    // A restart: the new clock's sets agree, and after CLOCK_CHANGE_AFTER the port takes them.
+    // A restart: the new clock's sets, and after CLOCK_CHANGE_AFTER the port takes them.
     for i in 0..after {
         robot.send(0.002 * f64::from(i));
         let taken = client.next(wait).unwrap().map(|s| micros(s.time_s));
@@ -422,7 +422,7 @@ fn a_failed_recording_shows_in_the_status_and_control_goes_on() {
 }
 
 /// A robot whose clock restarts (a simulator restarted under a running follower): after the
-/// port's few agreeing sets, the follower takes the new clock, starts its controller afresh and
+/// port's few sets off the old clock, the follower takes the new clock, starts its controller afresh and
 /// goes on answering; its exit line counts the reset.
 #[test]
 fn a_robot_clock_that_restarts_is_taken_and_the_controller_starts_afresh() {

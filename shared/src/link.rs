@@ -87,6 +87,8 @@ pub struct LinkMonitor {
     command_timeout_s: f64,
     last_heartbeat_local_s: Option<f64>,
     session: Option<u64>,
+    /// The session before it, whose late heartbeats are ignored.
+    retired_session: Option<u64>,
     /// Heartbeats in a row stamped in the future.
     future_streak: u32,
     last_sequence: Option<u64>,
@@ -114,6 +116,7 @@ impl LinkMonitor {
             command_timeout_s,
             last_heartbeat_local_s: None,
             session: None,
+            retired_session: None,
             future_streak: 0,
             last_sequence: None,
             arrivals: 0,
@@ -141,6 +144,11 @@ impl LinkMonitor {
         round_trip_s: f64,
         session: u64,
     ) -> bool {
+        // A late heartbeat of the session just ended (in flight while the leader restarted)
+        // must not end the new one.
+        if self.retired_session == Some(session) {
+            return false;
+        }
         if self.session != Some(session) {
             self.start_session(session);
         }
@@ -200,7 +208,7 @@ impl LinkMonitor {
     /// A leader session begins (the first, or a restarted leader's): its clock, sequence and
     /// commands are new; the command taken from the previous session no longer stands.
     fn start_session(&mut self, session: u64) {
-        self.session = Some(session);
+        self.retired_session = self.session.replace(session);
         self.counts.leader_sessions += 1;
         self.forget_offsets();
         self.last_sequence = None;
@@ -468,6 +476,9 @@ mod tests {
         assert!(link.command(1.5).is_none(), "the old session's command no longer stands");
         assert_eq!(link.on_command(1.51, 0.009, stop), CommandVerdict::Accepted);
         assert_eq!(link.command(1.52).unwrap().0, stop);
+        // A late heartbeat of the old session changes nothing.
+        assert!(!link.on_heartbeat(1.52, 101.5, 30, -1.0, 1));
+        assert_eq!(link.command(1.53).unwrap().0, stop);
         let counts = link.counts();
         assert_eq!((counts.leader_sessions, counts.heartbeats_missed), (2, 0));
     }
