@@ -20,7 +20,7 @@ pub(crate) struct RunArgs {
     /// is held; B stops until L1 is let go.
     #[arg(long)]
     gamepad: bool,
-    /// Which gamepad (the first connected otherwise).
+    /// Which gamepad: N of /dev/input/eventN (the first connected otherwise).
     #[arg(long, value_name = "N", conflicts_with_all = ["script", "keyboard"])]
     gamepad_id: Option<usize>,
     /// Steer from this terminal: W/S, A/D, Q/E step the command, space stops, Esc quits.
@@ -111,18 +111,18 @@ fn source(args: &RunArgs, limits: TeleopLimits) -> anyhow::Result<Box<dyn Veloci
     gamepad(args.gamepad_id, limits)
 }
 
-#[cfg(feature = "gamepad")]
+#[cfg(target_os = "linux")]
 fn gamepad(id: Option<usize>, limits: TeleopLimits) -> anyhow::Result<Box<dyn VelocitySource>> {
-    use tandem_leader::gamepad::GilrsJoystick;
+    use tandem_leader::gamepad::EvdevJoystick;
     use tandem_leader::joystick::JoystickSource;
-    let pad = GilrsJoystick::open(id)?;
+    let pad = EvdevJoystick::open(id)?;
     eprintln!("gamepad {}: {}; hold L1 to move, B stops until L1 is let go", pad.id(), pad.name());
     Ok(Box::new(JoystickSource::new(pad, limits)?))
 }
 
-#[cfg(not(feature = "gamepad"))]
+#[cfg(not(target_os = "linux"))]
 fn gamepad(_id: Option<usize>, _limits: TeleopLimits) -> anyhow::Result<Box<dyn VelocitySource>> {
-    anyhow::bail!("--gamepad: this tandem-leader was built without the `gamepad` feature")
+    anyhow::bail!("--gamepad: gamepads are read from Linux's evdev devices, and this is not Linux")
 }
 
 /// Exit 0 when the source is done (or after --duration-s, or SIGINT), 2 for bad input (no

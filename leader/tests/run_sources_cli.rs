@@ -19,7 +19,7 @@ fn assert_refused(args: &[&str], expected: &str) {
     assert!(stderr.contains(expected), "{args:?}: expected '{expected}' in: {stderr}");
 }
 
-#[cfg(feature = "gamepad")]
+#[cfg(target_os = "linux")]
 #[test]
 fn without_a_gamepad_the_gamepad_source_says_so() {
     assert_refused(&["run", "--gamepad"], "no gamepad found");
