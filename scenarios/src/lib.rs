@@ -15,6 +15,7 @@ pub mod forces;
 pub mod hand;
 pub mod latency;
 pub mod metrics;
+pub mod mjcf_world;
 #[cfg(feature = "mujoco")]
 pub mod mujoco_backend;
 pub mod plots;

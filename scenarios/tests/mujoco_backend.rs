@@ -11,7 +11,7 @@ use std::sync::Arc;
 use tandem_follower::model::{Joint, RobotModel};
 use tandem_follower::{Configuration, Quadruped, Vector12};
 use tandem_scenarios::catalog;
-use tandem_scenarios::mujoco_backend::{self, MujocoSim};
+use tandem_scenarios::mujoco_backend::MujocoSim;
 use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::Scenario;
 use tandem_scenarios::sim::{BodyRef, BoxSpec, PayloadSpec, RobotSpec, Simulator, WorldSpec};
@@ -400,8 +400,8 @@ mod pendulum {
     </body>
   </worldbody>
 </mujoco>"#,
-            mujoco_backend::option_xml(DT, gravity),
-            mujoco_backend::joint_xml("hinge", &joint),
+            tandem_scenarios::mjcf_world::option_xml(DT, gravity),
+            tandem_scenarios::mjcf_world::joint_xml("hinge", &joint),
             -LENGTH
         );
         MujocoSim::from_xml_for_tests(&xml).unwrap()
