@@ -17,5 +17,8 @@ pub fn list(dir: &Path) -> Result<Vec<(PathBuf, String)>, ScenarioError> {
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
         .collect();
     files.sort();
-    files.into_iter().map(|p| Scenario::from_file(&p).map(|s| (p, s.description))).collect()
+    files
+        .into_iter()
+        .map(|p| Scenario::from_file(&p).map(|s| (p, s.into_scenario().description)))
+        .collect()
 }

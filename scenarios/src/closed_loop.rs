@@ -2,7 +2,7 @@
 //! logging and scoring, for tests and benchmarks that drive the control tick themselves.
 
 use crate::runner::{self, Backend, RunError};
-use crate::scenario::Scenario;
+use crate::scenario::ValidScenario;
 use crate::sensors::ImuSensor;
 use crate::sim::{SimError, Simulator};
 use nalgebra::Isometry3;
@@ -29,9 +29,9 @@ pub struct ClosedLoop {
 
 impl ClosedLoop {
     /// The world of `scenario` on rapier, with a follower of `config` on its first robot.
-    pub fn new(scenario: &Scenario, config: FollowerConfig) -> Result<Self, RunError> {
-        let world = runner::world_spec(scenario)?;
-        let sim = runner::build_simulator(Backend::Rapier, &world)?;
+    pub fn new(scenario: &ValidScenario, config: FollowerConfig) -> Result<Self, RunError> {
+        let world = scenario.world();
+        let sim = runner::build_simulator(Backend::Rapier, world)?;
         let model = &world.robots[0].model;
         let site = model
             .site("imu")

@@ -8,6 +8,7 @@
 
 pub mod catalog;
 pub mod closed_loop;
+pub mod compare;
 pub mod controller;
 pub mod criterion;
 pub mod distributed;

@@ -57,6 +57,18 @@ enum Command {
         /// The scenario file (TOML).
         file: PathBuf,
     },
+    /// Whether the runs in AFTER behave as those in BEFORE (each folder holding NAME/summary.json
+    /// per run): same passed and fell, every metric within 2 % or 1e-3 of before. Prints a
+    /// Markdown table; exit 0 the same, 1 something differs, 2 bad input.
+    Compare {
+        /// The earlier runs.
+        before: PathBuf,
+        /// The later runs.
+        after: PathBuf,
+        /// Print every metric, not only those that differ.
+        #[arg(long)]
+        all: bool,
+    },
     /// List the shipped scenarios.
     List {
         /// Folder to list (default: the shipped `scenarios/cases`).
@@ -71,11 +83,10 @@ fn main() -> ExitCode {
     }
     match Cli::parse().command {
         Command::Run { file, out, backend, seed, distributed, wait, base_port, tls } => {
-            let scenario =
-                match Scenario::from_file(&file).and_then(|s| runner::world_spec(&s).map(|_| s)) {
-                    Ok(s) => s,
-                    Err(e) => return fail(2, &e),
-                };
+            let scenario = match Scenario::from_file(&file) {
+                Ok(s) => s,
+                Err(e) => return fail(2, &e),
+            };
             let backend = match backend {
                 BackendArg::Rapier => Backend::Rapier,
                 BackendArg::Mujoco => Backend::Mujoco,
@@ -114,20 +125,28 @@ fn main() -> ExitCode {
                 Err(e) => fail(e.exit_code(), &e),
             }
         }
-        Command::Validate { file } => {
-            match Scenario::from_file(&file).and_then(|s| runner::world_spec(&s).map(|_| s)) {
-                Ok(s) => {
-                    println!(
-                        "{}: valid ({} robot(s), {} s, {} criteria)",
-                        file.display(),
-                        s.robots.len(),
-                        s.duration_s,
-                        s.criteria.len()
-                    );
-                    ExitCode::SUCCESS
-                }
-                Err(e) => fail(2, &e),
+        Command::Validate { file } => match Scenario::from_file(&file) {
+            Ok(s) => {
+                println!(
+                    "{}: valid ({} robot(s), {} s, {} criteria)",
+                    file.display(),
+                    s.robots.len(),
+                    s.duration_s,
+                    s.criteria.len()
+                );
+                ExitCode::SUCCESS
             }
+            Err(e) => fail(2, &e),
+        },
+        Command::Compare { before, after, all } => {
+            use tandem_scenarios::compare;
+            let (before, after) = match (compare::load(&before), compare::load(&after)) {
+                (Ok(b), Ok(a)) => (b, a),
+                (Err(e), _) | (_, Err(e)) => return fail(2, &e),
+            };
+            let rows = compare::compare(&before, &after, compare::Tolerance::default());
+            print!("{}", compare::markdown(&rows, all));
+            ExitCode::from(if rows.iter().all(|r| r.same()) { 0 } else { 1 })
         }
         Command::List { dir } => {
             let dir = dir.unwrap_or_else(catalog::cases_dir);

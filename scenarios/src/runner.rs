@@ -11,19 +11,15 @@ use crate::plots::{self, Series};
 use crate::random::Rng;
 use crate::rapier_backend::RapierSim;
 use crate::remote::VendorCommands;
-use crate::scenario::{
-    ControllerSpec, Hand, JointsSpec, RodEnd as ScenarioRodEnd, Scenario, ScenarioError,
-};
+use crate::scenario::{ControllerSpec, Hand, ScenarioError, ValidScenario};
 use crate::sensors::{Gate, ImuReading, ImuSensor, LidarSensor};
-use crate::sim::{
-    BodyRef, PayloadSpec, RobotSpec, RodEnd, RodSpec, SimError, Simulator, WorldSpec, yaw_rotation,
-};
+use crate::sim::{BodyRef, RodEnd, SimError, Simulator, WorldSpec};
 use crate::team::TeamTracking;
 use crate::tracking::{Tracking, TruthSample};
 use nalgebra::{Isometry3, Point3, Rotation2, Translation3, Vector2, Vector3};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+
 use std::time::Instant;
 use tandem_follower::model::RobotModel;
 use tandem_follower::robot_port::{self, vector3 as vec3};
@@ -263,80 +259,6 @@ fn nanos(t: f64) -> u64 {
 const FOLLOWER_STATE: [&str; 4] =
     ["target_height_m", "gait_period_s", "stability_margin_m", "obstacle_distance_m"];
 
-/// Builds the world a scenario describes.
-pub fn world_spec(scenario: &Scenario) -> Result<WorldSpec, ScenarioError> {
-    let invalid = |key: String, problem: String| ScenarioError::Invalid {
-        path: scenario.file.display().to_string(),
-        key,
-        problem,
-    };
-    let mut robots = Vec::with_capacity(scenario.robots.len());
-    for (i, r) in scenario.robots.iter().enumerate() {
-        let model = if r.model == "go2" {
-            RobotModel::go2()
-        } else {
-            RobotModel::from_file(&scenario.resolve(&r.model))
-                .map_err(|e| invalid(format!("robot[{i}].model"), e.to_string()))?
-        };
-        tandem_follower::Quadruped::from_model(&model)
-            .map_err(|e| invalid(format!("robot[{i}].model"), e.to_string()))?;
-        let joints = controller::resolve_joints(
-            r.joints.as_ref().unwrap_or(&JointsSpec::Keyframe("stand".into())),
-            &model,
-        )
-        .map_err(|e| invalid(format!("robot[{i}].joints"), e))?;
-        controller::build(&r.controller, &model)
-            .map_err(|e| invalid(format!("robot[{i}].controller"), e))?;
-        let initial = Configuration {
-            position: Vector3::from(r.position_m),
-            orientation: yaw_rotation(r.yaw_rad),
-            joints: Vector12::from(joints),
-        };
-        let payloads = r
-            .payloads
-            .iter()
-            .map(|p| PayloadSpec {
-                mass: p.mass_kg,
-                position: Vector3::from(p.position_m),
-                half_extents: Vector3::from(p.half_extents_m),
-            })
-            .collect();
-        robots.push(RobotSpec { name: r.name.clone(), model: Arc::new(model), initial, payloads });
-    }
-    let rod = scenario.rod.as_ref().map(|rod| RodSpec {
-        robot: scenario.robot_index(&rod.robot).expect("validated"),
-        mount: Vector3::from(rod.mount_m),
-        direction: Vector3::from(rod.direction),
-        length: rod.length_m,
-        radius: rod.radius_m,
-        mass: rod.mass_kg,
-        end: match rod.end_kind() {
-            ScenarioRodEnd::Hand => RodEnd::Hand,
-            ScenarioRodEnd::Robot(name) => RodEnd::Robot {
-                robot: scenario.robot_index(name).expect("validated"),
-                mount: Vector3::from(rod.end_mount_m.expect("validated")),
-            },
-        },
-    });
-    Ok(WorldSpec {
-        dt: scenario.physics.dt_s,
-        solver_iterations: scenario.physics.solver_iterations,
-        friction: scenario.physics.friction,
-        gravity: scenario.physics.gravity_mps2,
-        robots,
-        boxes: scenario
-            .boxes
-            .iter()
-            .map(|b| crate::sim::BoxSpec {
-                position: Vector3::from(b.position_m),
-                yaw: b.yaw_rad,
-                half_extents: Vector3::from(b.half_extents_m),
-            })
-            .collect(),
-        rod,
-    })
-}
-
 /// Builds the backend.
 pub fn build_simulator(
     backend: Backend,
@@ -363,11 +285,11 @@ fn site(model: &RobotModel, name: &str) -> Isometry3<f64> {
 }
 
 /// Runs a scenario and writes its outputs.
-pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunError> {
+pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, RunError> {
     let wall = Instant::now();
     let seed = options.seed.unwrap_or(scenario.seed);
-    let world = world_spec(scenario)?;
-    let mut sim = build_simulator(options.backend, &world)?;
+    let world = scenario.world();
+    let mut sim = build_simulator(options.backend, world)?;
     std::fs::create_dir_all(&options.out_dir)
         .map_err(|e| RunError::Output(format!("{}: {e}", options.out_dir.display())))?;
     let mcap_path = options.out_dir.join("run.mcap");
@@ -383,21 +305,16 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
     let team = match &options.distributed {
         None => None,
         Some(distributed) => {
-            let scripts: Vec<Option<CommandScript>> = scenario
-                .robots
-                .iter()
-                .map(|r| r.command_script().map(|s| s.expect("validated")))
-                .collect();
             let followers: Vec<FollowerProcess<'_>> = scenario
                 .robots
                 .iter()
-                .zip(&scripts)
+                .enumerate()
                 .zip(&drives)
-                .filter_map(|((r, script), &driven)| match &r.controller {
+                .filter_map(|((i, r), &driven)| match &r.controller {
                     ControllerSpec::Follower { config } => Some(FollowerProcess {
                         name: &r.name,
                         config,
-                        script: driven.map_or(script.as_ref(), |j| scripts[j].as_ref()),
+                        script: scenario.script(driven.unwrap_or(i)),
                         drive: driven.map(|j| scenario.robots[j].name.as_str()),
                         duration_s: scenario.duration_s,
                     }),
@@ -414,7 +331,11 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
         let scenario_robot = &scenario.robots[i];
         let topic = |t: &str| format!("/{}/{t}", spec.name);
         let truth = |t: &str| format!("/sim/{}/{t}", spec.name);
-        let built = controller::build(&scenario_robot.controller, &spec.model).expect("validated");
+        // Built once in validation; a fresh one per run, since a controller has state.
+        let built =
+            controller::build(&scenario_robot.controller, &spec.model).map_err(|problem| {
+                RunError::Controller { robot: spec.name.clone(), time: 0.0, problem }
+            })?;
         let controller = match (&team, &scenario_robot.controller) {
             (Some(team), ControllerSpec::Follower { .. }) => {
                 let remote = team
@@ -458,9 +379,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
                     team.vendor_commands(&spec.name)
                         .map_err(|e| RunError::Output(e.to_string()))?,
                 ),
-                _ => scenario_robot
-                    .command_script()
-                    .map_or(Commands::None, |s| Commands::Script(s.expect("validated"))),
+                _ => scenario.script(i).cloned().map_or(Commands::None, Commands::Script),
             },
             tracking: Tracking::new(
                 scenario.tracking_after_s(),
@@ -489,17 +408,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
         scenario.hand.as_ref().filter(|_| matches!(world.rod.map(|r| r.end), Some(RodEnd::Hand)));
     let hand_start = sim.rod_ends().map(|(_, end)| end);
     let rod_weight = world.rod.map_or(0.0, |r| r.mass * world.gravity);
-    let force_targets: Vec<BodyRef> = scenario
-        .forces
-        .iter()
-        .map(|f| {
-            if f.body == "rod" {
-                BodyRef::Rod
-            } else {
-                BodyRef::Trunk(scenario.robot_index(&f.body).expect("validated"))
-            }
-        })
-        .collect();
+    let force_targets = scenario.force_targets();
 
     let joint_gate = Gate::new(scenario.sensors.joint_rate_hz, dt);
     let imu_gate = Gate::new(scenario.sensors.imu_rate_hz, dt);
@@ -573,7 +482,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, RunErro
             robot.external_force = Vector3::zeros();
             robot.external_torque = Vector3::zeros();
         }
-        for (script, target) in scenario.forces.iter().zip(&force_targets) {
+        for (script, target) in scenario.forces.iter().zip(force_targets) {
             let force = script.profile.force_at(t);
             if force == Vector3::zeros() {
                 continue;

@@ -2,10 +2,15 @@
 //! `scenarios/README.md`). Parsing is strict: an unknown key, a wrong type, a missing file or an
 //! out-of-range value is an error that names the file, the key and what was expected.
 
+use crate::controller;
 use crate::criterion::PassCriterion;
+use crate::sim::{self, BodyRef, PayloadSpec, RobotSpec, RodSpec, WorldSpec, yaw_rotation};
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use tandem_follower::model::RobotModel;
+use tandem_follower::{Configuration, Vector12};
 use tandem_leader::script::{CommandScript, StepSpec};
 
 /// Why a scenario file was rejected.
@@ -547,22 +552,46 @@ pub struct MetricSettings {
 
 impl Scenario {
     /// Reads, parses and validates a scenario file.
-    pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
+    pub fn from_file(path: &Path) -> Result<ValidScenario, ScenarioError> {
         let text = std::fs::read_to_string(path)
             .map_err(|source| ScenarioError::Io { path: path.display().to_string(), source })?;
         Self::parse(&text, path)
     }
 
     /// Parses and validates scenario text; `path` names it and anchors relative model paths.
-    pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+    pub fn parse(text: &str, path: &Path) -> Result<ValidScenario, ScenarioError> {
         let name = path.display().to_string();
         let mut scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Format {
             path: name.clone(),
             message: e.to_string().trim_end().to_string(),
         })?;
         scenario.file = path.to_path_buf();
-        scenario.validate()?;
-        Ok(scenario)
+        scenario.validate()
+    }
+
+    /// Checks every value and resolves what the scenario names (robots, models, controllers,
+    /// scripts): the one way to a [`ValidScenario`], e.g. after editing a parsed one's fields.
+    pub fn validate(mut self) -> Result<ValidScenario, ScenarioError> {
+        self.check()?;
+        let world = world_spec(&self)?;
+        let mut scripts = Vec::with_capacity(self.robots.len());
+        for (i, r) in self.robots.iter().enumerate() {
+            scripts.push(
+                r.command_script()
+                    .transpose()
+                    .map_err(|problem| self.invalid(format!("robot[{i}].command"), problem))?,
+            );
+        }
+        let mut force_targets = Vec::with_capacity(self.forces.len());
+        for (i, f) in self.forces.iter().enumerate() {
+            force_targets.push(match f.body.as_str() {
+                "rod" => BodyRef::Rod,
+                body => BodyRef::Trunk(self.robot_index(body).ok_or_else(|| {
+                    self.invalid(format!("force[{i}].body"), format!("no robot '{body}'"))
+                })?),
+            });
+        }
+        Ok(ValidScenario { scenario: self, world, scripts, force_targets })
     }
 
     /// The file's stem: the scenario's name in summaries.
@@ -610,7 +639,7 @@ impl Scenario {
         }
     }
 
-    fn validate(&mut self) -> Result<(), ScenarioError> {
+    fn check(&mut self) -> Result<(), ScenarioError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         if !positive(self.duration_s) || self.duration_s > 3600.0 {
@@ -922,4 +951,124 @@ impl Scenario {
             Err(self.invalid("hand.path", "expected radius_m, period_s > 0 (circle) or waypoints [t, dx, dy, dz] with t from 0, increasing"))
         }
     }
+}
+
+/// A scenario [`Scenario::validate`] has checked: every value in range, every name resolved,
+/// every model loaded and every controller built once. Only `validate` makes one, so what takes
+/// it (the runner) never checks again.
+#[derive(Debug, Clone)]
+pub struct ValidScenario {
+    scenario: Scenario,
+    world: WorldSpec,
+    scripts: Vec<Option<CommandScript>>,
+    force_targets: Vec<BodyRef>,
+}
+
+impl std::ops::Deref for ValidScenario {
+    type Target = Scenario;
+
+    fn deref(&self) -> &Scenario {
+        &self.scenario
+    }
+}
+
+impl ValidScenario {
+    /// The world it describes, for a simulator backend.
+    pub fn world(&self) -> &WorldSpec {
+        &self.world
+    }
+
+    /// Robot `robot`'s command script, if it has one.
+    pub fn script(&self, robot: usize) -> Option<&CommandScript> {
+        self.scripts.get(robot).and_then(Option::as_ref)
+    }
+
+    /// The body each `[[force]]` pushes, in their order.
+    pub fn force_targets(&self) -> &[BodyRef] {
+        &self.force_targets
+    }
+
+    /// The scenario, to edit (then [`Scenario::validate`] again).
+    pub fn into_scenario(self) -> Scenario {
+        self.scenario
+    }
+}
+
+/// Builds the world a scenario describes: loads its models, checks that each builds its
+/// controller, and resolves the rod's robots.
+fn world_spec(scenario: &Scenario) -> Result<WorldSpec, ScenarioError> {
+    let invalid = |key: String, problem: String| scenario.invalid(key, problem);
+    let mut robots = Vec::with_capacity(scenario.robots.len());
+    for (i, r) in scenario.robots.iter().enumerate() {
+        let model = if r.model == "go2" {
+            RobotModel::go2()
+        } else {
+            RobotModel::from_file(&scenario.resolve(&r.model))
+                .map_err(|e| invalid(format!("robot[{i}].model"), e.to_string()))?
+        };
+        tandem_follower::Quadruped::from_model(&model)
+            .map_err(|e| invalid(format!("robot[{i}].model"), e.to_string()))?;
+        let joints = controller::resolve_joints(
+            r.joints.as_ref().unwrap_or(&JointsSpec::Keyframe("stand".into())),
+            &model,
+        )
+        .map_err(|e| invalid(format!("robot[{i}].joints"), e))?;
+        controller::build(&r.controller, &model)
+            .map_err(|e| invalid(format!("robot[{i}].controller"), e))?;
+        let initial = Configuration {
+            position: Vector3::from(r.position_m),
+            orientation: yaw_rotation(r.yaw_rad),
+            joints: Vector12::from(joints),
+        };
+        let payloads = r
+            .payloads
+            .iter()
+            .map(|p| PayloadSpec {
+                mass: p.mass_kg,
+                position: Vector3::from(p.position_m),
+                half_extents: Vector3::from(p.half_extents_m),
+            })
+            .collect();
+        robots.push(RobotSpec { name: r.name.clone(), model: Arc::new(model), initial, payloads });
+    }
+    let robot_index = |key: &str, name: &str| {
+        scenario.robot_index(name).ok_or_else(|| invalid(key.into(), format!("no robot '{name}'")))
+    };
+    let rod = match scenario.rod.as_ref() {
+        None => None,
+        Some(rod) => Some(RodSpec {
+            robot: robot_index("rod.robot", &rod.robot)?,
+            mount: Vector3::from(rod.mount_m),
+            direction: Vector3::from(rod.direction),
+            length: rod.length_m,
+            radius: rod.radius_m,
+            mass: rod.mass_kg,
+            end: match rod.end_kind() {
+                RodEnd::Hand => sim::RodEnd::Hand,
+                RodEnd::Robot(name) => sim::RodEnd::Robot {
+                    robot: robot_index("rod.end", name)?,
+                    mount: Vector3::from(rod.end_mount_m.ok_or_else(|| {
+                        invalid("rod.end_mount_m".into(), "a rod to a robot needs it".into())
+                    })?),
+                },
+            },
+        }),
+    };
+    Ok(WorldSpec {
+        dt: scenario.physics.dt_s,
+        solver_iterations: scenario.physics.solver_iterations,
+        friction: scenario.physics.friction,
+        gravity: scenario.physics.gravity_mps2,
+        robots,
+        boxes: scenario
+            .boxes
+            .iter()
+            .map(|b| sim::BoxSpec {
+                position: Vector3::from(b.position_m),
+                yaw: b.yaw_rad,
+                half_extents: Vector3::from(b.half_extents_m),
+            })
+            .collect(),
+        rod,
+    })
 }

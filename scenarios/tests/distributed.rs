@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use tandem_scenarios::distributed::DistributedOptions;
 use tandem_scenarios::runner::{self, Backend, RunOptions, Summary};
-use tandem_scenarios::scenario::Scenario;
+use tandem_scenarios::scenario::{Scenario, ValidScenario};
 
 /// A port whose successor is free too (the simulator's and the follower's).
 fn free_port_pair() -> u16 {
@@ -38,7 +38,7 @@ fn run_with(case: &str, distributed: &DistributedOptions) -> (Summary, PathBuf) 
 }
 
 /// The shipped scenario `case`.
-fn shipped(case: &str) -> Scenario {
+fn shipped(case: &str) -> ValidScenario {
     let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
     Scenario::from_file(&cases.join(format!("{case}.toml"))).unwrap()
 }

@@ -70,10 +70,12 @@ fn the_follower_scenarios_pass_on_rapier() {
 #[test]
 fn without_the_controlled_stop_the_follower_walks_off_with_the_fallen_leader() {
     let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
-    let mut scenario = Scenario::from_file(&cases.join("overload-stop.toml")).unwrap();
+    let mut scenario =
+        Scenario::from_file(&cases.join("overload-stop.toml")).unwrap().into_scenario();
     let mut config = toml::Table::new();
     config.insert("admittance".into(), toml::toml! { overload_after_s = 100.0 }.into());
     scenario.robots[0].controller = ControllerSpec::Follower { config };
+    let scenario = scenario.validate().unwrap();
     let out = std::env::temp_dir().join(format!("tandem-no-stop-{}", std::process::id()));
     let summary = runner::run(&scenario, &rapier(out.clone())).unwrap();
     let _ = std::fs::remove_dir_all(out);

@@ -62,6 +62,22 @@ fn every_shipped_scenario_validates() {
 }
 
 #[test]
+fn an_edited_scenario_runs_only_once_validated_again() {
+    let file = catalog::cases_dir().join("rod-hand.toml");
+    let valid = Scenario::from_file(&file).unwrap();
+    assert_eq!(valid.world().robots.len(), valid.robots.len());
+    assert!(valid.world().rod.is_some(), "the rod is resolved to its robot");
+    // `runner::run` takes only a ValidScenario: an edit goes back through `validate`.
+    let mut edited = valid.into_scenario();
+    edited.robots[0].model = "no-such-model.xml".into();
+    let err = edited.validate().unwrap_err().to_string();
+    assert!(err.contains("robot[0].model") && err.contains("rod-hand.toml"), "{err}");
+    let mut edited = Scenario::from_file(&file).unwrap().into_scenario();
+    edited.duration_s = f64::NAN;
+    assert!(edited.validate().unwrap_err().to_string().contains("duration_s"));
+}
+
+#[test]
 fn the_same_seed_gives_the_same_run() {
     let path = scenario_file("seeded", SHORT);
     let scenario = Scenario::from_file(&path).unwrap();
