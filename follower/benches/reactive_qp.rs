@@ -42,7 +42,8 @@ fn problem(stance: [bool; 4]) -> ReactiveQp {
 }
 
 fn fast_clarabel() -> ClarabelReference {
-    // ecosystem.md's fast settings: tolerances 1e-7, no iterative refinement.
+    // The fast settings (docs/decisions.md, Reactive QP solver): tolerances 1e-7, no iterative
+    // refinement.
     let mut settings = ClarabelReference::settings(1e-7);
     settings.iterative_refinement_enable = false;
     ClarabelReference::new(settings)

@@ -9,7 +9,7 @@
   velocity limits, which MJCF joints cannot carry, are the URDF's and live in <custom>.
   Only collision primitives are described; there are no meshes.
 
-  Conventions (tandem design.md): SI units; base frame x forward, y left, z up; legs FL, FR, RL,
+  Conventions (docs/conventions.md): SI units; base frame x forward, y left, z up; legs FL, FR, RL,
   RR; joints hip (abduction, x), thigh (y), calf (knee, y).
 -->
 <mujoco model="go2">

@@ -1,4 +1,5 @@
-//! The follower's control tick: the locomotion stack of design.md's data-flow figure, composed.
+//! The follower's control tick: the locomotion stack in the data-flow order of
+//! docs/conventions.md, The control tick, composed.
 //!
 //! Each tick, at [`crate::config::ControlConfig::rate_hz`]:
 //! 1. sensors are checked (a non-finite reading gives the damping fallback) and filtered;
@@ -514,9 +515,10 @@ impl Follower {
                 position_in_base: jac.points[i],
                 velocity_in_base: material,
                 roll_velocity_in_base: centres.legs[i] * qd_leg - material,
-                // Trusted while it is a stance leg whose contact is detected (ecosystem.md: a
-                // scheduled-stance foot slips in hard pushes). A fractional trust would inflate
-                // a planted foot's noise by (1 − w)·swing_noise_scale, so it is all or nothing.
+                // Trusted while it is a stance leg whose contact is detected: a scheduled-stance
+                // foot slips in hard pushes (docs/decisions.md, Estimator contact trust). A
+                // fractional trust would inflate a planted foot's noise by
+                // (1 − w)·swing_noise_scale, so it is all or nothing.
                 trust: if stance[i] && detected.contact[i] { 1.0 } else { 0.0 },
             }
         });

@@ -4,8 +4,9 @@
 //! M comes from the composite-rigid-body algorithm and η and inverse dynamics from the recursive
 //! Newton-Euler algorithm (Featherstone, *Rigid Body Dynamics Algorithms*, 2008, §6.2 and §5.3),
 //! both in body coordinates, so the base's spatial velocity is ν's base part [v, ω] as it stands
-//! (design.md's local convention). Joint armature adds to M's joint diagonal and armature·q̈ to
-//! the joint torques, as in MuJoCo. Everything is fixed-size: no call allocates.
+//! (the local convention of docs/conventions.md, Generalized coordinates and velocities). Joint
+//! armature adds to M's joint diagonal and armature·q̈ to the joint torques, as in MuJoCo.
+//! Everything is fixed-size: no call allocates.
 
 use crate::quadruped::{Configuration, Matrix18, Quadruped, Vector18};
 use crate::spatial::{Force, Motion, RigidInertia, Transform};

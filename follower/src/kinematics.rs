@@ -2,9 +2,10 @@
 //!
 //! Section II-B of the paper defines the operational-space coordinates
 //! χ = [q_b, r_p1, …, r_p4] (the base and the four foot points in the world frame G) and their
-//! Jacobian J(q) = ∂χ/∂q with χ̇ = J ν and χ̈ = J ν̇ + J̇ ν (Eq. 3-4). tandem writes J for
-//! design.md's generalized velocity ν = [v, ω, q̇], v and ω in the base frame B, and takes the
-//! base rows of χ̇ to be the base part of ν itself, so J is block lower-triangular:
+//! Jacobian J(q) = ∂χ/∂q with χ̇ = J ν and χ̈ = J ν̇ + J̇ ν (Eq. 3-4). tandem writes J for its
+//! generalized velocity ν = [v, ω, q̇], v and ω in the base frame B (docs/conventions.md,
+//! Generalized coordinates and velocities), and takes the base rows of χ̇ to be the base part
+//! of ν itself, so J is block lower-triangular:
 //!
 //! ```text
 //!        ⎡ I₆                              0     ⎤        row block of foot i:
@@ -17,8 +18,9 @@
 //! (Jᵀ)⁻¹ therefore needs four 3×3 solves and no pseudo-inverse: the foot forces come from the
 //! leg blocks, and the base wrench is what remains of the base rows.
 //!
-//! The foot point is the centre of the foot sphere (design.md). Ground forces act at the contact
-//! point below it, so the wrench estimator takes its Jacobians there ([`FootPoint::Contact`]).
+//! The foot point is the centre of the foot sphere (docs/conventions.md, The foot point). Ground
+//! forces act at the contact point below it, so the wrench estimator takes its Jacobians there
+//! ([`FootPoint::Contact`]; docs/decisions.md, Wrench Jacobians at the contact point).
 
 use crate::quadruped::{Configuration, LegModel, Matrix18, Quadruped, Vector12, Vector18};
 use crate::spatial::Transform;
@@ -28,7 +30,7 @@ use tandem_shared::robot::{LEG_COUNT, Leg};
 /// Which point of each foot the operational coordinates follow.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FootPoint {
-    /// The centre of the foot sphere (the foot point of design.md).
+    /// The centre of the foot sphere (docs/conventions.md, The foot point).
     #[default]
     Centre,
     /// The point of the foot sphere's surface straight below its centre (world −z), where the

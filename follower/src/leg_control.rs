@@ -4,8 +4,8 @@
 //! - A stance leg i realises the ground reaction f_i (on the robot, in G) at its contact point:
 //!   τ_i = −J_iᵀ Rᵀ f_i + g_i(q), with J_i the leg Jacobian of the calf point at the contact in B,
 //!   R the base rotation and g_i the leg's part of η(q, 0) (its own links' weight). The minus sign:
-//!   to receive f_i from the ground the foot pushes with −f_i (ecosystem.md: the other sign falls
-//!   at once).
+//!   to receive f_i from the ground the foot pushes with −f_i (the other sign falls at once:
+//!   docs/decisions.md, Stance-leg force sign).
 //! - A swing leg follows its target by Cartesian impedance in G with the target's acceleration as
 //!   feed-forward through the leg's operational-space inertia Λ_i = (J_i M_ii⁻¹ J_iᵀ)⁻¹ (M_ii the
 //!   leg's 3×3 joint block of M(q)): τ_i = J_iᵀ [Rᵀ (K_p (p_d − p) + K_d (v_d − v)) + Λ_i Rᵀ a_d]

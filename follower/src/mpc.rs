@@ -39,9 +39,9 @@
 //! Σ_{k=1..N} (x_ref,k − x_k)ᵀ Q (x_ref,k − x_k) + Σ_{k=0..N−1} (u_ref,k − u_k)ᵀ R (u_ref,k − u_k)
 //! with diagonal Q and R and u_ref,k = (0, 0, m g / n_k) on each of the n_k stance feet of node k
 //! (zero on swing feet): penalising the deviation from an even share of the weight, rather than
-//! the absolute force as Cheetah-Software does, keeps the plan from lifting the robot (ecosystem.md
-//! measured 170 N planned against 149 N of weight with the absolute cost). x_0 is given, so its
-//! term is constant and left out.
+//! the absolute force as Cheetah-Software does, keeps the plan from lifting the robot (170 N
+//! planned against 149 N of weight with the absolute cost: docs/decisions.md, MPC force cost).
+//! x_0 is given, so its term is constant and left out.
 //!
 //! # Constraints
 //! Per node and foot, with s the contact flag of that node (row 0 of [`MpcInput::contact`] is the
@@ -53,16 +53,18 @@
 //!  f_z ≤ s F_z,max,  −f_z ≤ −s F_z,min   (the last only when F_z,min > 0)
 //! ```
 //!
-//! The pyramid rows imply f_z ≥ 0, so with F_z,min = 0 the lower row goes (ecosystem.md: 15 %
-//! faster); a swing foot (s = 0) has f_z ≤ 0 and so f = 0. Swing feet keep their variables, so the
-//! sparsity pattern never changes; the plan reports their forces as exactly zero.
+//! The pyramid rows imply f_z ≥ 0, so with F_z,min = 0 the lower row goes (15 % faster:
+//! docs/decisions.md, MPC friction pyramid rows); a swing foot (s = 0) has f_z ≤ 0 and so f = 0.
+//! Swing feet keep their variables, so the sparsity pattern never changes; the plan reports their
+//! forces as exactly zero.
 //!
 //! # Solver
 //! Sparse form: z = [x_1 … x_N, u_0 … u_{N−1}] (24 N variables), the dynamics as 12 N equality
 //! rows (`ZeroCone`), the bounds as `NonnegativeCone` rows. clarabel is built once in
-//! [`ConvexMpc::new`] with the settings ecosystem.md measured (qdldl, presolve, equilibration and
-//! iterative refinement off, tolerances 1e-7, structural zeros kept); every [`ConvexMpc::solve`]
-//! rewrites q, A and b in place (P depends on the settings only) and allocates nothing of its own.
+//! [`ConvexMpc::new`] with the measured settings of docs/decisions.md, MPC solver settings
+//! (qdldl, presolve, equilibration and iterative refinement off, tolerances 1e-7, structural
+//! zeros kept); every [`ConvexMpc::solve`] rewrites q, A and b in place (P depends on the
+//! settings only) and allocates nothing of its own.
 //! A solve that ends without a solution is a [`MpcFailure`] carrying clarabel's status; the last
 //! good plan stays in place. [`ConvexMpc::dump_problem`] writes settings and input to a JSON file
 //! that [`MpcProblem::load`] reads back for replay.
@@ -140,15 +142,15 @@ impl MpcState {
 pub struct MpcSettings {
     /// Number of nodes N (default 10: with Δt 0.03 s a 0.3 s horizon, one trot period).
     pub horizon: usize,
-    /// Node spacing Δt [s] (default 0.03, which divides the 0.15 s stance of a 0.3 s trot:
-    /// ecosystem.md found such a cadence better than a faster one that does not divide it).
+    /// Node spacing Δt [s] (default 0.03, which divides the 0.15 s stance of a 0.3 s trot: such
+    /// a cadence beats a faster one that does not divide it; docs/decisions.md, MPC cadence).
     pub dt: f64,
     /// Diagonal of Q. Default: position (20, 20, 50), attitude (1, 1, 10), velocity (2, 2, 0.1),
     /// angular velocity (0.05, 0.05, 0.3). These start from Cheetah-Software's Mini Cheetah
     /// weights (a robot of the Go2's size; position (2, 2, 50), attitude (0.25, 0.25, 10),
     /// velocity (0.2, 0.2, 0.1), angular velocity (0, 0, 0.3)) with three changes:
-    /// - roll and pitch 1, which ecosystem.md measured to survive harder lateral pushes on the
-    ///   Go2 (45 against 30 N·s);
+    /// - roll and pitch 1, measured to survive harder lateral pushes on the Go2 (45 against
+    ///   30 N·s; docs/decisions.md, MPC state weights);
     /// - horizontal position and velocity ×10: with Cheetah's values and this relative force
     ///   cost the plan leans on friction rather than shifting weight between the feet when the
     ///   COM is not above the centre of the feet (the Go2's trunk COM is 4 cm ahead of it), and
@@ -162,8 +164,8 @@ pub struct MpcSettings {
     /// Diagonal of R for each foot's (f_x, f_y, f_z) [1/N²] (default 4e-5 each, Cheetah's α,
     /// here on the deviation from the even share of the weight).
     pub force_weights: [f64; 3],
-    /// Friction coefficient μ of the pyramid (default 0.4: it must stay below the ground's;
-    /// ecosystem.md saw an MPC with 0.5 fall on ground of 0.4).
+    /// Friction coefficient μ of the pyramid (default 0.4: it must stay below the ground's; an
+    /// MPC with 0.5 fell on ground of 0.4, docs/decisions.md, Friction margins).
     pub friction: f64,
     /// Least normal force of a stance foot F_z,min [N] (default 0: the row then goes, the pyramid
     /// implies f_z ≥ 0).
@@ -174,7 +176,8 @@ pub struct MpcSettings {
     /// Mass m [kg] (default: the Go2's total mass, 15.206 kg).
     pub mass: f64,
     /// Body-frame rotational inertia I_B about the COM [kg·m²] (default: the trunk's own, without
-    /// the legs: with the total mass it is what kept the closed loop stable in ecosystem.md).
+    /// the legs: with the total mass it is what kept the closed loop stable; docs/decisions.md,
+    /// MPC inertia).
     #[serde(with = "mat3")]
     pub inertia: Matrix3<f64>,
     /// Where the MPC's COM sits in the base frame B [m] (default the trunk's COM). Not used by
@@ -184,7 +187,7 @@ pub struct MpcSettings {
     /// Gravitational acceleration g along −z [m/s²] (default the model's, 9.81).
     pub gravity: f64,
     /// clarabel's tol_gap_abs, tol_gap_rel and tol_feas (default 1e-7: forces within 0.05 N of a
-    /// 1e-10 solution per ecosystem.md).
+    /// 1e-10 solution; docs/decisions.md, MPC solver settings).
     pub tolerance: f64,
     /// clarabel's iteration limit (default 50; this QP takes 10-20).
     pub max_iterations: u32,
@@ -857,7 +860,7 @@ impl ConvexMpc {
     }
 }
 
-/// The clarabel settings ecosystem.md measured for this QP.
+/// The clarabel settings measured for this QP (docs/decisions.md, MPC solver settings).
 fn clarabel_settings(settings: &MpcSettings) -> DefaultSettings<f64> {
     DefaultSettings {
         verbose: false,

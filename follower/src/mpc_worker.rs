@@ -1,8 +1,8 @@
-//! ConvexMPC on its own thread (design.md, real-time rules): the control tick posts the latest
-//! problem into a single-slot mailbox and picks up the latest plan from another, both with
-//! `try_lock`, so it never waits for the solver. A posted problem overwrites one the worker has
-//! not started; a finished plan overwrites one the tick has not taken. Both slots are allocated
-//! once and copied into in place, so the tick allocates nothing.
+//! ConvexMPC on its own thread (docs/conventions.md, Real-time rules): the control tick posts
+//! the latest problem into a single-slot mailbox and picks up the latest plan from another, both
+//! with `try_lock`, so it never waits for the solver. A posted problem overwrites one the worker
+//! has not started; a finished plan overwrites one the tick has not taken. Both slots are
+//! allocated once and copied into in place, so the tick allocates nothing.
 //!
 //! A failed solve is counted and, if asked, saved as a replayable problem file
 //! ([`crate::mpc::MpcProblem`]); the last good plan stays in its slot.

@@ -1,6 +1,6 @@
-//! The follower's two ports (design.md): what the robot reports and what the leader asks, and
-//! the [`Controller`] interface every robot controller offers behind them. The simulator, a
-//! simulated robot over Zenoh and the Go2 adapter all fill the same [`Sensors`].
+//! The follower's two ports (docs/conventions.md, Ports): what the robot reports and what the
+//! leader asks, and the [`Controller`] interface every robot controller offers behind them. The
+//! simulator, a simulated robot over Zenoh and the Go2 adapter all fill the same [`Sensors`].
 
 use nalgebra::{UnitQuaternion, Vector3};
 use tandem_shared::command::{JointCommand, VelocityCommand};

@@ -14,8 +14,9 @@ pub type Vector18 = SVector<f64, 18>;
 /// An 18×18 matrix over generalized velocities (M(q), J(q)).
 pub type Matrix18 = SMatrix<f64, 18, 18>;
 
-/// Generalized coordinates q (design.md): trunk-origin position in the world, orientation of the
-/// trunk (base to world) and the 12 joint angles.
+/// Generalized coordinates q (docs/conventions.md, Generalized coordinates and velocities):
+/// trunk-origin position in the world, orientation of the trunk (base to world) and the 12 joint
+/// angles.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Configuration {
     /// Trunk origin in the world frame G [m].

@@ -1,11 +1,11 @@
-//! The model at one state, as the JSON object of design.md's interface 1
+//! The model at one state, as the JSON object of docs/conventions.md, Interface 1
 //! (`tandem-follower model`). Other tools compare against it, so its fields are stable.
 
 use crate::{Configuration, Quadruped, Vector18};
 use serde::Serialize;
 use tandem_shared::robot::{JOINT_NAMES, Leg};
 
-/// The value of design.md's `velocity_convention` field.
+/// The value of the `velocity_convention` field (docs/conventions.md, Interface 1).
 pub const VELOCITY_CONVENTION: &str = "base_local_linear_angular";
 
 /// Kinematics and dynamics of the quadruped at one state (base at the world origin).

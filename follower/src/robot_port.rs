@@ -1,6 +1,6 @@
-//! The robot port over Zenoh (design.md): a robot (the scenario runner's simulated one now, a
-//! bridge to hardware later) publishes `sensor_msgs/JointState` and `sensor_msgs/Imu` under
-//! `tandem/<team>/<robot>/robot/…` stamped on its own clock, and takes a
+//! The robot port over Zenoh (docs/conventions.md, Ports): a robot (the scenario runner's
+//! simulated one now, a bridge to hardware later) publishes `sensor_msgs/JointState` and
+//! `sensor_msgs/Imu` under `tandem/<team>/<robot>/robot/…` stamped on its own clock, and takes a
 //! `tandem_msgs/JointCommand` stamped with the time of the sensors it answers. The messages'
 //! conversions to and from the port's plain values are here, for both sides.
 //!

@@ -1,5 +1,5 @@
 //! `tandem-follower run`: the controller as a process, between a robot port and a leader link
-//! over Zenoh (design.md, "Real-time rules").
+//! over Zenoh (docs/conventions.md, Real-time rules).
 //!
 //! - The control loop runs on the calling thread, one tick per sensor set from the robot
 //!   ([`RobotClient`]), on the robot's clock: every time here is the sensors' `time_s`, so a

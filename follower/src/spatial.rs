@@ -2,9 +2,9 @@
 //! Algorithms*, 2008, ch. 2), written over fixed-size nalgebra types.
 //!
 //! Ordering is linear part first, angular part second, as in tandem's generalized velocity
-//! ν = [v, ω, q̇] (design.md): a [`Motion`] is (v, ω) with v the velocity of the frame's origin;
-//! a [`Force`] is (f, n) with n the moment about the frame's origin. Their pairing f·v + n·ω is
-//! power.
+//! ν = [v, ω, q̇] (docs/conventions.md, Generalized coordinates and velocities): a [`Motion`] is
+//! (v, ω) with v the velocity of the frame's origin; a [`Force`] is (f, n) with n the moment
+//! about the frame's origin. Their pairing f·v + n·ω is power.
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 

@@ -7,9 +7,9 @@
 //!
 //! F̂_e = [F̂_b; F̂_c]: the wrench on the base (force and moment in B, as ν's base rows) and the
 //! forces at the four foot points (in G, the ground reaction on the robot, +z pushing up). The
-//! paper drops M(q)ν̇; ecosystem.md measured that a trotting robot needs it (the gait's own
-//! inertial forces otherwise read as tens of newtons, swing feet up to 175 N), so it is an input
-//! here: pass ν̇ = 0 for the paper's form.
+//! paper drops M(q)ν̇; a trotting robot needs it (the gait's own inertial forces otherwise read
+//! as tens of newtons, swing feet up to 175 N: docs/decisions.md, Wrench estimator inertial
+//! term), so it is an input here: pass ν̇ = 0 for the paper's form.
 
 use crate::filters::{Butterworth2, CutoffError};
 use crate::kinematics::{OperationalJacobian, SingularLeg};

@@ -1,5 +1,5 @@
-//! The CBF's cloud processing and its per-tick filter allocate nothing (design.md, real-time
-//! rules): a counting global allocator watches this thread while they run.
+//! The CBF's cloud processing and its per-tick filter allocate nothing (docs/conventions.md,
+//! Real-time rules): a counting global allocator watches this thread while they run.
 
 use nalgebra::{Isometry3, Vector2, Vector3};
 use tandem_follower::cbf::{Cbf, CbfParams, Segment};

@@ -1,5 +1,5 @@
-//! `tandem-follower` end to end: `model` (design.md interface 1), and how `run` sets up its
-//! process (log, Zenoh runtime).
+//! `tandem-follower` end to end: `model` (docs/conventions.md, Interface 1), and how `run` sets
+//! up its process (log, Zenoh runtime).
 
 #[allow(dead_code)]
 #[path = "../../shared/tests/common/loopback.rs"]

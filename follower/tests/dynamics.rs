@@ -110,7 +110,7 @@ fn coriolis_matrix(quad: &Quadruped, config: &Configuration, nu: &Vector18) -> M
 
 #[test]
 fn total_mass_is_the_menagerie_figure() {
-    // go2-facts.md §3c: 6.921 + 4 × (0.678 + 1.152 + 0.241352).
+    // Trunk, then hip, thigh and lumped calf per leg: 6.921 + 4 × (0.678 + 1.152 + 0.241352).
     assert!((Quadruped::go2().total_mass() - 15.206).abs() < 5e-4);
 }
 

@@ -1,5 +1,5 @@
-//! The state estimator's update allocates nothing (design.md, real-time rules): a counting
-//! global allocator watches this thread while it runs.
+//! The state estimator's update allocates nothing (docs/conventions.md, Real-time rules): a
+//! counting global allocator watches this thread while it runs.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use tandem_follower::contact::{ContactDetector, ContactParams, LegContactInput};

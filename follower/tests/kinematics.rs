@@ -25,9 +25,9 @@ fn feet_in_world(
 
 #[test]
 fn standing_pose_puts_the_feet_where_the_menagerie_does() {
-    // Closed form from the joint origins of go2-facts.md §1: hip at (±0.1934, ±0.0465, 0),
-    // thigh 0.0955 further out, calf 0.213 below the thigh joint, foot centre at
-    // (−0.002, 0, −0.213) in the calf frame; thigh and calf rotate about y.
+    // Closed form from the joint origins (docs/conventions.md, The Go2 model): hip at
+    // (±0.1934, ±0.0465, 0), thigh 0.0955 further out, calf 0.213 below the thigh joint, foot
+    // centre at (−0.002, 0, −0.213) in the calf frame; thigh and calf rotate about y.
     let quad = Quadruped::go2();
     let ry = |a: f64| *Rotation3::from_axis_angle(&Vector3::y_axis(), a).matrix();
     for leg in Leg::ALL {
@@ -37,7 +37,7 @@ fn standing_pose_puts_the_feet_where_the_menagerie_does() {
                 * (Vector3::new(0.0, 0.0, -0.213) + ry(-1.8) * Vector3::new(-0.002, 0.0, -0.213));
         let got = quad.foot_position(leg, &Vector3::new(0.0, 0.9, -1.8));
         assert!((got - expected).norm() < 1e-12, "{leg}: {got} vs {expected}");
-        // The fact sheet's rounded figures: (+0.192 front / −0.195 rear, ±0.142, −0.266).
+        // The same, rounded: (+0.192 front / −0.195 rear, ±0.142, −0.266).
         let table = Vector3::new(if sx > 0.0 { 0.192 } else { -0.195 }, 0.142 * sy, -0.266);
         assert!((got - table).amax() < 1e-3, "{leg}: {got} vs table {table}");
     }

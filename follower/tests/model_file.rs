@@ -1,5 +1,6 @@
-//! The Go2 description and its parser: the figures of the menagerie model (go2-facts.md) come
-//! through, and every kind of bad file is rejected with an error that names the element.
+//! The Go2 description and its parser: the figures of the menagerie model (docs/conventions.md,
+//! The Go2 model) come through, and every kind of bad file is rejected with an error that names
+//! the element.
 
 use nalgebra::{Matrix3, Vector3};
 use tandem_follower::Quadruped;
@@ -38,13 +39,14 @@ fn go2_carries_the_menagerie_figures() {
             if joint.name.ends_with("hip_joint") { Vector3::x() } else { Vector3::y() };
         assert_eq!(joint.axis.into_inner(), expected_axis);
     }
-    // The trunk's full inertia tensor from its principal axes equals the URDF's (go2-facts §3a).
+    // The trunk's full inertia tensor from its principal axes equals the URDF's
+    // (docs/conventions.md, The Go2 model).
     let base = &model.bodies[0].inertial;
     let urdf = Matrix3::new(
         0.02448, 1.2166e-4, 1.4849e-3, 1.2166e-4, 0.098077, -3.12e-5, 1.4849e-3, -3.12e-5, 0.107,
     );
     assert!((base.inertia - urdf).amax() < 2e-6, "{}", base.inertia);
-    // The calf's computed tensor of go2-facts §3b.
+    // The lumped calf's full tensor, computed from the menagerie's principal axes.
     let calf = &model.bodies[model.body_index("FL_calf").unwrap()].inertial;
     let expected = Matrix3::new(
         1.46354e-3, 2.175e-7, 5.967e-6, 2.175e-7, 1.48999e-3, 1.2248e-5, 5.967e-6, 1.2248e-5,

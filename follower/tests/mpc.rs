@@ -296,8 +296,8 @@ fn defaults_come_from_the_go2_model() {
     assert!(mpc.plan().is_none());
 }
 
-/// The MPC runs on its own thread (design.md): the solver must move there, and its plan and
-/// input cross the mailbox.
+/// The MPC runs on its own thread (docs/conventions.md, Real-time rules): the solver must move
+/// there, and its plan and input cross the mailbox.
 #[test]
 fn the_mpc_can_move_to_its_thread() {
     fn send<T: Send>() {}

@@ -1,5 +1,5 @@
-//! The model computations the control tick calls allocate nothing (design.md, real-time rules):
-//! a counting global allocator watches this thread while they run.
+//! The model computations the control tick calls allocate nothing (docs/conventions.md,
+//! Real-time rules): a counting global allocator watches this thread while they run.
 
 use tandem_follower::kinematics::{FootPoint, OperationalJacobian, jdot_nu};
 use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};

@@ -1,5 +1,5 @@
-//! The leader's side of the link to a follower (design.md, "Messages and transport"): a
-//! heartbeat with a sequence number and the send time, velocity commands stamped on the same
+//! The leader's side of the link to a follower (docs/conventions.md, Messages and transport):
+//! a heartbeat with a sequence number and the send time, velocity commands stamped on the same
 //! clock, the round trip measured from the follower's echoes, and the follower's status and
 //! telemetry for the live status line.
 //!

@@ -1,5 +1,5 @@
 //! Pass criteria of a scenario: `metric op threshold`, e.g. `base_height_mean_m >= 0.25`
-//! (design.md interface 2: `op` is one of `<`, `<=`, `>`, `>=`).
+//! (docs/conventions.md, Interface 2: `op` is one of `<`, `<=`, `>`, `>=`).
 
 use std::fmt;
 use std::str::FromStr;

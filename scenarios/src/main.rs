@@ -1,4 +1,4 @@
-//! `tandem-scenarios`: runs simulated scenarios (design.md interface 2).
+//! `tandem-scenarios`: runs simulated scenarios (docs/conventions.md, Interface 2).
 
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;

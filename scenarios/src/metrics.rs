@@ -1,5 +1,5 @@
-//! Metrics of a run, accumulated sample by sample (design.md interface 2 names them:
-//! snake_case with an SI suffix, prefixed `<robot>.` when a scenario has several robots).
+//! Metrics of a run, accumulated sample by sample, named as docs/conventions.md, Interface 2
+//! says: snake_case with an SI suffix, prefixed `<robot>.` when a scenario has several robots.
 
 use std::collections::BTreeMap;
 

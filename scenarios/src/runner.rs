@@ -1,7 +1,7 @@
 //! The scenario runner: builds the world a scenario describes, drives each robot's controller
 //! through the robot port (joint readings in, joint commands out, with the paper's rate limits
 //! and latency), applies scripted forces and the hand, and writes `summary.json`, `run.mcap`
-//! and plots (design.md interface 2).
+//! and plots (docs/conventions.md, Interface 2).
 
 use crate::controller::{self, Controller, JointReadings, LeaderInput, Sensors};
 use crate::distributed::{FollowerProcess, Team};
@@ -84,7 +84,7 @@ pub enum RunError {
 }
 
 impl RunError {
-    /// The process exit code design.md assigns.
+    /// The process exit code (docs/conventions.md, Interface 2).
     pub fn exit_code(&self) -> u8 {
         match self {
             RunError::Input(_) => 2,
@@ -123,7 +123,7 @@ pub struct Versions {
     pub backend: String,
 }
 
-/// `summary.json` (design.md interface 2).
+/// `summary.json` (docs/conventions.md, Interface 2).
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     /// The scenario file's stem.
@@ -156,8 +156,8 @@ pub struct Summary {
     pub digest: String,
 }
 
-/// Design.md's fall rule: trunk origin below 0.15 m, |roll| or |pitch| above 1 rad, or a body
-/// other than a foot on the ground.
+/// The fall rule (docs/conventions.md, Interface 2): trunk origin below 0.15 m, |roll| or
+/// |pitch| above 1 rad, or a body other than a foot on the ground.
 pub fn has_fallen(config: &Configuration, non_foot_contact: bool) -> bool {
     let (roll, pitch, _) = config.orientation.euler_angles();
     config.position.z < 0.15 || roll.abs() > 1.0 || pitch.abs() > 1.0 || non_foot_contact

@@ -1,7 +1,8 @@
-//! Simulated sensors: what a Go2 reports, at their own rates (design.md). Joint readings come
-//! from the backend's generalized coordinates and the torques actually applied; the IMU reads at
-//! its mounting site (orientation, angular velocity and specific force in the IMU frame, +g along
-//! z at rest); the LiDAR casts rays from its mounting pose and reports hits in its own frame.
+//! Simulated sensors: what a Go2 reports, at their own rates (docs/conventions.md, Simulated
+//! sensors). Joint readings come from the backend's generalized coordinates and the torques
+//! actually applied; the IMU reads at its mounting site (orientation, angular velocity and
+//! specific force in the IMU frame, +g along z at rest); the LiDAR casts rays from its mounting
+//! pose and reports hits in its own frame.
 
 use crate::scenario::Lidar;
 use crate::sim::{RobotState, Simulator};

@@ -2,9 +2,10 @@
 //!
 //! A backend builds a world from a [`WorldSpec`] (robots from tandem's typed model, ground with
 //! the scenario's friction, static boxes, payloads, a rod) and steps it under joint torques and
-//! scripted external forces. Everything it reports follows tandem's conventions (design.md):
-//! robot state as q = [trunk origin, orientation, joints] and ν = [v, ω, q̇] with v and ω in B,
-//! forces in the world frame.
+//! scripted external forces. Everything it reports follows tandem's conventions
+//! (docs/conventions.md, Generalized coordinates and velocities): robot state as
+//! q = [trunk origin, orientation, joints] and ν = [v, ω, q̇] with v and ω in B, forces in the
+//! world frame.
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use std::sync::Arc;

@@ -1,5 +1,5 @@
-//! Locomotion metrics of one robot (design.md interface 2): how well it follows its command,
-//! how far it drifts, and how fast pushes move it.
+//! Locomotion metrics of one robot (docs/conventions.md, Interface 2): how well it follows its
+//! command, how far it drifts, and how fast pushes move it.
 //!
 //! - `vel_tracking_rms_mps`: RMS over samples after `tracking_after_s` of ‖v̄ − v_cmd‖, with v̄ the
 //!   ground-truth trunk-origin velocity in the yaw-only heading frame averaged over the last gait

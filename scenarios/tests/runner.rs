@@ -1,5 +1,5 @@
 //! The scenario runner end to end: shipped files validate and pass, bad files exit 2, seeds
-//! fix the run, the rod holds, outputs are what design.md interface 2 promises.
+//! fix the run, the rod holds, outputs are what docs/conventions.md, Interface 2 promises.
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};

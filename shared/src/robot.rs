@@ -1,4 +1,4 @@
-//! Leg and joint naming shared by every process (design.md, "Conventions").
+//! Leg and joint naming shared by every process (docs/conventions.md, Legs and joints).
 //!
 //! Legs are in the paper's order FL, FR, RL, RR = 0, 1, 2, 3; within a leg the joints are hip
 //! (abduction, about x), thigh (about y) and calf (knee, about y). The joint names are the MuJoCo

@@ -1,8 +1,8 @@
-//! The Zenoh transport between tandem processes (design.md, "Messages and transport").
+//! The Zenoh transport between tandem processes (docs/conventions.md, Messages and transport).
 //!
 //! - Peer mode with multicast and gossip scouting off and static endpoints: the follower
 //!   listens, the leader connects. Only one side dials: two peers dialling each other can end
-//!   in a split session that never heals (ecosystem.md).
+//!   in a split session that never heals (docs/decisions.md, Zenoh: one side dials).
 //! - Commands (heartbeats, velocity and joint commands) go with priority RealTime, congestion
 //!   control Drop and express; telemetry with priority Data and Drop. A late command is worth
 //!   nothing, so nothing ever waits for the network.

@@ -1,6 +1,7 @@
 //! Writing through a `RecorderHandle` allocates nothing on the writing thread once its buffers
-//! are reserved: the proof the real-time rules ask for (design.md), for the control thread that
-//! records. A test binary of its own, because it replaces the global allocator.
+//! are reserved: the proof the real-time rules ask for (docs/conventions.md, Real-time rules),
+//! for the control thread that records. A test binary of its own, because it replaces the global
+//! allocator.
 
 // The follower's counting allocator, rather than a second copy of an `unsafe impl`.
 mod common;

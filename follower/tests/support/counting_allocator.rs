@@ -1,6 +1,7 @@
 //! A global allocator that counts allocations on the current thread while asked to: the
-//! proof that a code path allocates nothing (design.md, real-time rules). Included by the test
-//! binaries that need it with `#[path = "support/counting_allocator.rs"] mod counting_allocator;`.
+//! proof that a code path allocates nothing (docs/conventions.md, Real-time rules). Included
+//! by the test binaries that need it with
+//! `#[path = "support/counting_allocator.rs"] mod counting_allocator;`.
 
 // A global allocator is an `unsafe impl`; it only counts and forwards to the system allocator.
 #![allow(unsafe_code)]

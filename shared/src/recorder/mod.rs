@@ -13,10 +13,10 @@
 //! * [`RecorderThread`] gives an `McapRecorder` its own thread, for the long-running leader and
 //!   follower processes. Their control threads write through a [`RecorderHandle`], which
 //!   encodes the message, hands the bytes over through a bounded queue and never waits: a full
-//!   queue drops the message and counts it (design.md, real-time rules). The writer thread ends
-//!   a chunk and flushes the file every [`RecorderOptions::flush_every`], so that a process
-//!   killed without warning (SIGKILL, the OOM killer, an abort) still leaves a file whose
-//!   complete chunks a streaming reader ([`mcap::MessageStream`]) recovers; only the summary
+//!   queue drops the message and counts it (docs/conventions.md, Real-time rules). The writer
+//!   thread ends a chunk and flushes the file every [`RecorderOptions::flush_every`], so that a
+//!   process killed without warning (SIGKILL, the OOM killer, an abort) still leaves a file
+//!   whose complete chunks a streaming reader ([`mcap::MessageStream`]) recovers; only the summary
 //!   (the index at the end) and the last interval are missing. [`shutdown_flag`] lets a binary
 //!   turn SIGINT and SIGTERM into a clean finish, summary included.
 
