@@ -4,7 +4,7 @@
 //! - The control loop runs on the calling thread, one tick per sensor set from the robot
 //!   ([`RobotClient`]), on the robot's clock: every time here is the sensors' `time_s`, so a
 //!   simulated robot's clock drives it exactly as a real one's does.
-//! - The leader link ([`LeaderLink`]) lives in Zenoh's callbacks: heartbeats and commands go
+//! - The leader link ([`FollowerLink`]) lives in Zenoh's callbacks: heartbeats and commands go
 //!   through a [`LinkMonitor`] behind a mutex held for a few arithmetic operations, and each
 //!   heartbeat is echoed back at once for the leader's round trip. While the leader is silent
 //!   for longer than `link.heartbeat_timeout_s` the controller gets no command
@@ -122,8 +122,9 @@ pub struct RunReport {
 /// Largest heartbeat or command payload taken; anything longer is malformed.
 const MAX_LINK_BYTES: usize = 256;
 
-/// The leader link: a [`LinkMonitor`] fed by Zenoh's callbacks.
-pub struct LeaderLink {
+/// The follower's side of the link to its leader (the leader's side is the leader crate's
+/// `LeaderLink`): a [`LinkMonitor`] fed by Zenoh's callbacks.
+pub struct FollowerLink {
     monitor: Arc<Mutex<LinkMonitor>>,
     /// The robot clock as f64 bits, for stamping arrivals in the callbacks.
     clock: Arc<AtomicU64>,
@@ -143,7 +144,7 @@ fn log_time_ns(time_s: f64) -> u64 {
     (time_s * 1e9).max(0.0) as u64
 }
 
-impl LeaderLink {
+impl FollowerLink {
     /// Subscribes to `robot`'s heartbeats (echoing each) and velocity commands, recording both
     /// when `recording` is given.
     pub fn new(
@@ -523,7 +524,7 @@ pub fn run(
         .name("telemetry".into())
         .spawn(move || sink.run(&receiver, &tick_receiver))
         .map_err(|e| RuntimeError::Telemetry(e.to_string()))?;
-    let leader = LeaderLink::new(&node, &options.robot, &config, link_recording)?;
+    let leader = FollowerLink::new(&node, &options.robot, &config, link_recording)?;
     let mut robot = RobotClient::new(&node, &options.robot)?;
 
     let damping = JointCommand { kd: [config.control.fallback_damping; 12], ..JointCommand::OFF };
@@ -580,7 +581,7 @@ fn control_loop(
     model: &RobotModel,
     follower: &mut Follower,
     robot: &mut RobotClient,
-    leader: &LeaderLink,
+    leader: &FollowerLink,
     node: &Node,
     queues: &Queues,
     options: &RuntimeOptions,

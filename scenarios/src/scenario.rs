@@ -64,7 +64,7 @@ pub struct Scenario {
     pub robots: Vec<Robot>,
     /// Sensor rates, LiDAR and noise.
     #[serde(default)]
-    pub sensors: Sensors,
+    pub sensors: SensorSettings,
     /// Command latency between controller and robot.
     #[serde(default)]
     pub latency: Option<Latency>,
@@ -234,7 +234,7 @@ pub struct Payload {
 /// Sensor settings, the same for every robot.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct Sensors {
+pub struct SensorSettings {
     /// Joint encoder and torque rate [Hz].
     pub joint_rate_hz: f64,
     /// IMU rate [Hz].
@@ -247,7 +247,7 @@ pub struct Sensors {
     pub noise: Noise,
 }
 
-impl Default for Sensors {
+impl Default for SensorSettings {
     fn default() -> Self {
         Self {
             joint_rate_hz: 500.0,
@@ -361,9 +361,10 @@ pub struct Rod {
     pub end_mount_m: Option<[f64; 3]>,
 }
 
-/// Where a rod's far end is held, as [`Rod::end`] names it.
+/// Who holds a rod's far end, as [`Rod::end`] names it (the simulator's [`sim::RodEnd`] is
+/// the same end resolved to a robot index and mount).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RodEnd<'a> {
+pub enum RodHolder<'a> {
     /// By the hand.
     Hand,
     /// By the robot with this name.
@@ -372,8 +373,8 @@ pub enum RodEnd<'a> {
 
 impl Rod {
     /// The far end.
-    pub fn end_kind(&self) -> RodEnd<'_> {
-        if self.end == "hand" { RodEnd::Hand } else { RodEnd::Robot(&self.end) }
+    pub fn end_kind(&self) -> RodHolder<'_> {
+        if self.end == "hand" { RodHolder::Hand } else { RodHolder::Robot(&self.end) }
     }
 }
 
@@ -619,7 +620,7 @@ impl Scenario {
     /// `follower`. Its commands are then sent by that process rather than by the simulator.
     pub fn driven_leader(&self, follower: &str) -> Option<usize> {
         let rod = self.rod.as_ref().filter(|rod| rod.robot == follower)?;
-        let RodEnd::Robot(end) = rod.end_kind() else { return None };
+        let RodHolder::Robot(end) = rod.end_kind() else { return None };
         let index = self.robot_index(end)?;
         let robot = &self.robots[index];
         (matches!(robot.controller, ControllerSpec::Vendor { .. }) && !robot.command.is_empty())
@@ -1044,8 +1045,8 @@ fn world_spec(scenario: &Scenario) -> Result<WorldSpec, ScenarioError> {
             radius: rod.radius_m,
             mass: rod.mass_kg,
             end: match rod.end_kind() {
-                RodEnd::Hand => sim::RodEnd::Hand,
-                RodEnd::Robot(name) => sim::RodEnd::Robot {
+                RodHolder::Hand => sim::RodEnd::Hand,
+                RodHolder::Robot(name) => sim::RodEnd::Robot {
                     robot: robot_index("rod.end", name)?,
                     mount: Vector3::from(rod.end_mount_m.ok_or_else(|| {
                         invalid("rod.end_mount_m".into(), "a rod to a robot needs it".into())
