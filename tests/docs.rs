@@ -3,8 +3,8 @@
 //! exists: each bench is declared in its crate's `Cargo.toml`, each test file is there, and each
 //! scenario file is in `scenarios/cases/`.
 //!
-//! A mention of `../shared` is an outside path unless, read from the mentioning file's folder, it
-//! names a file inside the repository (as the `#[path]` attributes that share
+//! A path up into a `shared` folder is outside the repository unless, read from the mentioning
+//! file's folder, it names a file inside the repository (as the `#[path]` attributes that share
 //! `shared/tests/common/loopback.rs` do).
 
 use std::path::{Component, Path, PathBuf};
@@ -17,11 +17,17 @@ fn root() -> PathBuf {
         .to_path_buf()
 }
 
-/// This file, which names the citations it looks for.
-const THIS_FILE: &str = "tests/docs.rs";
+// The names looked for are spelled in pieces, so that this file is scanned like every other
+// and does not match itself.
+const ECOSYSTEM: &str = concat!("ecosystem", ".md");
+const DESIGN: &str = concat!("design", ".md");
+const STYLE: &str = concat!("style", ".md");
+/// The folder beside the repository that holds the reference documents.
+const OUTSIDE_FOLDER: &str = concat!("..", "/shared");
 
 /// Names of the outside documents, matched case-insensitively anywhere in a line.
-const OUTSIDE_NAMES: [&str; 4] = ["ecosystem.md", "go2-facts", "go2-protocol", "style.md"];
+const OUTSIDE_NAMES: [&str; 4] =
+    [ECOSYSTEM, concat!("go2", "-facts"), concat!("go2", "-protocol"), STYLE];
 
 /// The files git knows of in the repository, relative to `root`: tracked ones and new ones that
 /// are not ignored.
@@ -92,10 +98,10 @@ fn forbidden_citations(file: &Path, text: &str, root: &Path) -> Vec<String> {
             .filter(|name| lower.contains(*name))
             .map(|name| format!("`{name}`"))
             .collect();
-        if occurrences(&lower, "design.md").any(|i| i < 5 || &bytes[i - 5..i] != b"docs/") {
-            what.push("`design.md` (not `docs/…`)".to_string());
+        if occurrences(&lower, DESIGN).any(|i| i < 5 || &bytes[i - 5..i] != b"docs/") {
+            what.push(format!("`{DESIGN}` (not `docs/…`)"));
         }
-        for i in occurrences(&lower, "../shared") {
+        for i in occurrences(&lower, OUTSIDE_FOLDER) {
             let mut start = i;
             while start > 0 && matches!(bytes[start - 1], b'.' | b'/') {
                 start -= 1;
@@ -237,7 +243,7 @@ fn no_file_cites_the_reference_documents_outside_the_repository() {
     let files = repository_files(&root);
     assert!(files.iter().any(|f| f == "README.md"), "git lists the repository's files");
     let mut found = Vec::new();
-    for file in files.iter().filter(|f| *f != THIS_FILE) {
+    for file in &files {
         // Deleted but still tracked, or not text: nothing to read.
         let Ok(bytes) = std::fs::read(root.join(file)) else { continue };
         let Ok(text) = String::from_utf8(bytes) else { continue };
@@ -264,25 +270,38 @@ fn the_checks_report_what_they_are_for() {
     let root = root();
     let file = Path::new("follower/src/mpc.rs");
 
-    let cited =
-        "//! ok\n/// Weights as ecosystem.md says (see ../shared/docs/design.md, Design.md §2).\n";
-    let found = forbidden_citations(file, cited, &root);
+    let capitalised = format!("D{}", &DESIGN[1..]);
+    let cited = format!(
+        "//! ok\n/// Weights as {ECOSYSTEM} says (see {OUTSIDE_FOLDER}/docs/{DESIGN}, {capitalised} §2).\n"
+    );
+    let found = forbidden_citations(file, &cited, &root);
     assert_eq!(found.len(), 1, "{found:?}");
     let report = &found[0];
     assert!(report.starts_with("follower/src/mpc.rs:2: "), "{report}");
-    for what in ["`ecosystem.md`", "`design.md` (not", "`../shared/docs/design.md` (outside"] {
-        assert!(report.contains(what), "{what} in {report}");
+    for what in [
+        format!("`{ECOSYSTEM}`"),
+        format!("`{DESIGN}` (not"),
+        format!("`{OUTSIDE_FOLDER}/docs/{DESIGN}` (outside"),
+    ] {
+        assert!(report.contains(&what), "{what} in {report}");
     }
-    for line in ["// go2-facts §3a", "// GO2-PROTOCOL.md", "// style.md", "# ../../shared/x"] {
-        assert_eq!(forbidden_citations(file, line, &root).len(), 1, "{line}");
+    for line in [
+        format!("// {} §3a", OUTSIDE_NAMES[1]),
+        format!("// {}.md", OUTSIDE_NAMES[2].to_ascii_uppercase()),
+        format!("// {STYLE}"),
+        format!("# ../{OUTSIDE_FOLDER}/x"),
+    ] {
+        assert_eq!(forbidden_citations(file, &line, &root).len(), 1, "{line}");
     }
     // Inside the repository: a shared test helper, and the project's own docs.
-    let fine = "#[path = \"../../shared/tests/common/loopback.rs\"]\n\
-                // docs/conventions.md, Frames; docs/decisions.md; docs/design.md\n";
-    assert!(forbidden_citations(Path::new("follower/tests/cli.rs"), fine, &root).is_empty());
-    let helper = "#[path = \"../shared/tests/common/loopback.rs\"]";
-    assert!(forbidden_citations(Path::new("tests/red_team.rs"), helper, &root).is_empty());
-    assert_eq!(forbidden_citations(Path::new("README.md"), helper, &root).len(), 1);
+    let fine = format!(
+        "#[path = \"../{OUTSIDE_FOLDER}/tests/common/loopback.rs\"]\n\
+         // docs/conventions.md, Frames; docs/decisions.md; docs/{DESIGN}\n"
+    );
+    assert!(forbidden_citations(Path::new("follower/tests/cli.rs"), &fine, &root).is_empty());
+    let helper = format!("#[path = \"{OUTSIDE_FOLDER}/tests/common/loopback.rs\"]");
+    assert!(forbidden_citations(Path::new("tests/red_team.rs"), &helper, &root).is_empty());
+    assert_eq!(forbidden_citations(Path::new("README.md"), &helper, &root).len(), 1);
 
     let decisions = "- **Measured by:** `cargo bench -p tandem-follower --bench mpc`, \
         `cargo bench -p tandem-follower --bench no_such_bench`, `cargo test -p\n  \
