@@ -13,7 +13,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector2, Vector3};
 use std::hint::black_box;
-use tandem_follower::cbf::{Cbf, CbfParams, Segment};
+use tandem_follower::compliance::cbf::{Cbf, CbfParams, Segment};
 
 /// SplitMix64 (Steele, Lea and Flood, OOPSLA 2014): a seeded, dependency-free generator.
 struct SplitMix64(u64);

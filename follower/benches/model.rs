@@ -7,7 +7,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use std::hint::black_box;
-use tandem_follower::kinematics::{FootPoint, OperationalJacobian};
+use tandem_follower::model::kinematics::{FootPoint, OperationalJacobian};
 use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
 
 fn state() -> (Configuration, Vector18) {

@@ -8,7 +8,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use std::hint::black_box;
-use tandem_follower::mpc::{ConvexMpc, MpcInput, MpcSettings, MpcState};
+use tandem_follower::locomotion::mpc::{ConvexMpc, MpcInput, MpcSettings, MpcState};
 
 /// Trotting forward at 0.5 m/s and turning at 0.5 rad/s from the Go2's stance, one diagonal in
 /// stance for the first half of the horizon and the other after.

@@ -11,11 +11,11 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Vector3, Vector6};
 use std::hint::black_box;
-use tandem_follower::kinematics::{FootPoint, OperationalJacobian};
-use tandem_follower::reactive_qp::{
+use tandem_follower::locomotion::reactive_qp::{
     ClarabelReference, FrictionCone, Gpgd, GpgdSettings, QpWeights, ReactiveQp, kkt_residual,
     step_bound, wrench_map,
 };
+use tandem_follower::model::kinematics::{FootPoint, OperationalJacobian};
 use tandem_follower::{Configuration, Quadruped, Vector12};
 
 /// A Go2 on bent legs, slightly rolled and pitched, asked for its weight plus a feedback wrench;

@@ -13,8 +13,8 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Matrix3, Vector3};
 use std::hint::black_box;
-use tandem_follower::kinematics::{FootPoint, OperationalJacobian};
-use tandem_follower::wrench::{WrenchEstimator, WrenchSettings, external_wrench};
+use tandem_follower::estimation::wrench::{WrenchEstimator, WrenchSettings, external_wrench};
+use tandem_follower::model::kinematics::{FootPoint, OperationalJacobian};
 use tandem_follower::{Configuration, Matrix18, Quadruped, Vector12, Vector18};
 
 const RATE_HZ: f64 = 500.0;

@@ -6,9 +6,9 @@
 //! tables ([`FollowerConfig::layered`]); the result must not hold a key the defaults do not know,
 //! and [`FollowerConfig::validate`] checks the values.
 
-use crate::contact::ContactParams;
-use crate::estimator::EstimatorParams;
-use crate::taps::TapsParams;
+use crate::estimation::contact::ContactParams;
+use crate::estimation::estimator::EstimatorParams;
+use crate::locomotion::taps::TapsParams;
 use serde::{Deserialize, Serialize};
 
 /// The documented default configuration file.
@@ -669,7 +669,7 @@ impl FollowerConfig {
             "cbf.rod_m",
             "expected [] or two points (mount, far end)",
         )?;
-        crate::cbf::Cbf::new(self.cbf_params(self.planner.max_acceleration_mps2[0]))
+        crate::compliance::cbf::Cbf::new(self.cbf_params(self.planner.max_acceleration_mps2[0]))
             .map_err(|problem| ConfigError::Invalid { key: "cbf", problem })?;
         check(positive(self.link.heartbeat_timeout_s), "link.heartbeat_timeout_s", "expected > 0")?;
         check(
@@ -681,15 +681,21 @@ impl FollowerConfig {
     }
 
     /// The CBF's parameters, with the braking deceleration a_max.
-    pub fn cbf_params(&self, max_acceleration: f64) -> crate::cbf::CbfParams {
+    pub fn cbf_params(&self, max_acceleration: f64) -> crate::compliance::cbf::CbfParams {
         let c = &self.cbf;
         let [x_min_m, x_max_m, half_width_m, z_min_m, z_max_m] = c.crop_m;
-        crate::cbf::CbfParams {
+        crate::compliance::cbf::CbfParams {
             alpha: c.alpha,
             horizon_s: c.horizon_s,
             margin_m: c.margin_m,
             max_acceleration,
-            crop: crate::cbf::CropBox { x_min_m, x_max_m, half_width_m, z_min_m, z_max_m },
+            crop: crate::compliance::cbf::CropBox {
+                x_min_m,
+                x_max_m,
+                half_width_m,
+                z_min_m,
+                z_max_m,
+            },
             trunk_half_extents_m: c.trunk_half_extents_m.into(),
             rod_radius_m: c.rod_radius_m,
             stale_after_s: c.stale_after_s,

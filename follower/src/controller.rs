@@ -4,9 +4,9 @@
 //! Each tick, at [`crate::config::ControlConfig::rate_hz`]:
 //! 1. sensors are checked (a non-finite reading gives the damping fallback) and filtered;
 //! 2. the base orientation and angular velocity come from the IMU, the foot forces from the
-//!    wrench estimator ([`crate::wrench`], with the inertial term), the contact estimate ŝ from
-//!    [`crate::contact`] and position and velocity from the Kalman filter
-//!    ([`crate::estimator`]), which trusts a foot as much as its contact is detected;
+//!    wrench estimator ([`crate::estimation::wrench`], with the inertial term), the contact estimate ŝ from
+//!    [`crate::estimation::contact`] and position and velocity from the Kalman filter
+//!    ([`crate::estimation::estimator`]), which trusts a foot as much as its contact is detected;
 //! 3. the gait scheduler advances; the base planner turns the leader's command into r_d, ṙ_d;
 //! 4. every `mpc.period_s` of the robot's clock a ConvexMPC problem is made: with `mpc.thread`
 //!    off it is solved in lock-step inside the tick and its plan takes effect `mpc.delay_s`
@@ -23,26 +23,30 @@
 //! reference is the trunk origin's nominal height. After start-up a tick allocates nothing
 //! outside the MPC solve.
 
-use crate::admittance::{AdmittanceLaw, AdmittanceParams, OverloadGuard, OverloadParams};
-use crate::base_planner::{BasePlanner, BasePlannerParams, PlannerInput};
-use crate::cbf::{Cbf, CbfOutput, CloudStats, Segment};
+use crate::compliance::admittance::{
+    AdmittanceLaw, AdmittanceParams, OverloadGuard, OverloadParams,
+};
+use crate::compliance::base_planner::{BasePlanner, BasePlannerParams, PlannerInput};
+use crate::compliance::cbf::{Cbf, CbfOutput, CloudStats, Segment};
 use crate::config::FollowerConfig;
-use crate::contact::{ContactDetector, LegContactInput};
-use crate::estimator::{EstimatorInput, LegMeasurement, StateEstimator};
-use crate::filters::Butterworth2;
-use crate::footstep::{self, FootstepInput, FootstepParams};
-use crate::gait::{GaitMode, GaitScheduler, LegPhase};
-use crate::kinematics::{FootPoint, OperationalJacobian};
-use crate::leg_control::{self, LegState, LegTask};
+use crate::estimation::contact::{ContactDetector, LegContactInput};
+use crate::estimation::estimator::{EstimatorInput, LegMeasurement, StateEstimator};
+use crate::estimation::filters::Butterworth2;
+use crate::estimation::wrench::{WrenchEstimator, WrenchSettings};
+use crate::locomotion::footstep::{self, FootstepInput, FootstepParams};
+use crate::locomotion::gait::{GaitMode, GaitScheduler, LegPhase};
+use crate::locomotion::leg_control::{self, LegState, LegTask};
+use crate::locomotion::mpc::{ConvexMpc, MpcInput, MpcPlan, MpcSettings, MpcState};
+use crate::locomotion::reactive_qp::{
+    FrictionCone, Gpgd, GpgdSettings, QpWeights, ReactiveQp, wrench_map,
+};
+use crate::locomotion::swing::SwingTrajectory;
+use crate::locomotion::taps::{self, Nominal, Taps, TapsState};
 use crate::model::RobotModel;
-use crate::mpc::{ConvexMpc, MpcInput, MpcPlan, MpcSettings, MpcState};
+use crate::model::kinematics::{FootPoint, OperationalJacobian};
+use crate::model::spatial::RigidInertia;
 use crate::mpc_worker::{MpcWorker, dump_failure};
 use crate::port::{Controller, LeaderInput, Sensors, Telemetry};
-use crate::reactive_qp::{FrictionCone, Gpgd, GpgdSettings, QpWeights, ReactiveQp, wrench_map};
-use crate::spatial::RigidInertia;
-use crate::swing::SwingTrajectory;
-use crate::taps::{self, Nominal, Taps, TapsState};
-use crate::wrench::{WrenchEstimator, WrenchSettings};
 use crate::{Configuration, Quadruped, Vector12, Vector18};
 use nalgebra::{Isometry3, Rotation2, Rotation3, UnitQuaternion, Vector2, Vector3};
 use std::path::PathBuf;
@@ -57,10 +61,10 @@ pub enum FollowerError {
     Config(#[from] crate::config::ConfigError),
     /// The MPC could not be set up.
     #[error("mpc: {0}")]
-    Mpc(#[from] crate::mpc::MpcSetupError),
+    Mpc(#[from] crate::locomotion::mpc::MpcSetupError),
     /// A filter cutoff is not usable.
     #[error("filters: {0}")]
-    Filter(#[from] crate::filters::CutoffError),
+    Filter(#[from] crate::estimation::filters::CutoffError),
 }
 
 /// Counters and the latest internal state, for telemetry and tests.

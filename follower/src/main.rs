@@ -3,9 +3,9 @@
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use tandem_follower::cli::{RunArgs, check_joint_limits, parse_numbers};
 use tandem_follower::model::RobotModel;
-use tandem_follower::report::ModelReport;
+use tandem_follower::process::cli::{RunArgs, check_joint_limits, parse_numbers};
+use tandem_follower::process::report::ModelReport;
 use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
 
 #[derive(Parser)]
@@ -89,7 +89,7 @@ fn run(args: &RunArgs) -> ExitCode {
              authenticated (fine for a simulation on this machine; use --tls-dir otherwise)"
         );
     }
-    match tandem_follower::runtime::run(config, &RobotModel::go2(), &options, &shutdown) {
+    match tandem_follower::process::runtime::run(config, &RobotModel::go2(), &options, &shutdown) {
         Ok(report) => {
             eprintln!(
                 "tandem-follower: stopped at {:.3} s after {} ticks ({} fallbacks); leader: {} \

@@ -5,9 +5,9 @@
 //! allocated once and copied into in place, so the tick allocates nothing.
 //!
 //! A failed solve is counted and, if asked, saved as a replayable problem file
-//! ([`crate::mpc::MpcProblem`]); the last good plan stays in its slot.
+//! ([`crate::locomotion::mpc::MpcProblem`]); the last good plan stays in its slot.
 
-use crate::mpc::{ConvexMpc, MpcInput, MpcPlan, MpcSettings, MpcSetupError, MpcState};
+use crate::locomotion::mpc::{ConvexMpc, MpcInput, MpcPlan, MpcSettings, MpcSetupError, MpcState};
 use nalgebra::Vector3;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -261,7 +261,7 @@ mod tests {
         assert!(worker.take(&mut plan).is_none(), "a failed solve hands over no plan");
         drop(worker);
         // The saved problem replays to the same failure.
-        let problem = crate::mpc::MpcProblem::load(&saved).unwrap();
+        let problem = crate::locomotion::mpc::MpcProblem::load(&saved).unwrap();
         assert_eq!(problem.input, stance());
         let mut replay = ConvexMpc::new(problem.settings).unwrap();
         assert!(replay.solve(&problem.input).is_err());

@@ -2,7 +2,7 @@
 //! Real-time rules): a counting global allocator watches this thread while they run.
 
 use nalgebra::{Isometry3, Vector2, Vector3};
-use tandem_follower::cbf::{Cbf, CbfParams, Segment};
+use tandem_follower::compliance::cbf::{Cbf, CbfParams, Segment};
 
 #[path = "support/counting_allocator.rs"]
 mod counting_allocator;

@@ -6,8 +6,8 @@ mod common;
 use common::{H, angular_velocity, configuration, derivative, relative_error, unit, velocity};
 use nalgebra::{DMatrix, Matrix6, SMatrix, Vector3, Vector6};
 use proptest::prelude::*;
-use tandem_follower::kinematics::{FootPoint, OperationalJacobian};
-use tandem_follower::spatial::{RigidInertia, Transform};
+use tandem_follower::model::kinematics::{FootPoint, OperationalJacobian};
+use tandem_follower::model::spatial::{RigidInertia, Transform};
 use tandem_follower::{Configuration, Matrix18, Quadruped, Vector12, Vector18};
 
 /// Mass properties of the 13 bodies in body_poses order (trunk, then FL hip, thigh, calf, …).

@@ -2,8 +2,10 @@
 //! counting global allocator watches this thread while it runs.
 
 use nalgebra::{UnitQuaternion, Vector3};
-use tandem_follower::contact::{ContactDetector, ContactParams, LegContactInput};
-use tandem_follower::estimator::{EstimatorInput, EstimatorParams, LegMeasurement, StateEstimator};
+use tandem_follower::estimation::contact::{ContactDetector, ContactParams, LegContactInput};
+use tandem_follower::estimation::estimator::{
+    EstimatorInput, EstimatorParams, LegMeasurement, StateEstimator,
+};
 
 #[path = "support/counting_allocator.rs"]
 mod counting_allocator;

@@ -5,7 +5,7 @@ mod common;
 use common::{H, configuration, derivative, relative_error, unit, velocity};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use proptest::prelude::*;
-use tandem_follower::kinematics::{FootPoint, OperationalJacobian, jdot_nu};
+use tandem_follower::model::kinematics::{FootPoint, OperationalJacobian, jdot_nu};
 use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
 use tandem_shared::robot::Leg;
 

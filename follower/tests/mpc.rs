@@ -9,7 +9,7 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeCone
 use nalgebra::{Matrix3, Rotation3, SMatrix, Vector3};
 use std::path::PathBuf;
 use tandem_follower::Quadruped;
-use tandem_follower::mpc::{
+use tandem_follower::locomotion::mpc::{
     ConvexMpc, MpcFailure, MpcInput, MpcPlan, MpcProblem, MpcSettings, MpcState,
 };
 

@@ -1,7 +1,7 @@
 //! The model computations the control tick calls allocate nothing (docs/conventions.md,
 //! Real-time rules): a counting global allocator watches this thread while they run.
 
-use tandem_follower::kinematics::{FootPoint, OperationalJacobian, jdot_nu};
+use tandem_follower::model::kinematics::{FootPoint, OperationalJacobian, jdot_nu};
 use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
 
 #[path = "support/counting_allocator.rs"]

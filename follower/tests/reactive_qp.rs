@@ -6,11 +6,11 @@ mod common;
 
 use nalgebra::{Matrix6, SymmetricEigen, Vector3, Vector6};
 use proptest::prelude::*;
-use tandem_follower::kinematics::{FootPoint, OperationalJacobian};
-use tandem_follower::reactive_qp::{
+use tandem_follower::locomotion::reactive_qp::{
     ClarabelReference, FrictionCone, Gpgd, GpgdSettings, GpgdStatus, Matrix12, QpError, QpWeights,
     ReactiveQp, WarmStart, kkt_residual, step_bound, wrench_map,
 };
+use tandem_follower::model::kinematics::{FootPoint, OperationalJacobian};
 use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
 
 #[path = "support/counting_allocator.rs"]

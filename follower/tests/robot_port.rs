@@ -10,7 +10,7 @@ mod loopback;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tandem_follower::port::{ImuReading, JointReadings};
-use tandem_follower::robot_port::{self, RobotClient};
+use tandem_follower::process::robot_port::{self, RobotClient};
 use tandem_shared::command::JointCommand;
 use tandem_shared::keys::Topic;
 use tandem_shared::msg::builtin_interfaces::Time;

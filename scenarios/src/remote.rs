@@ -1,5 +1,5 @@
 //! A simulated robot served over Zenoh to a real `tandem-follower run` process (the robot port
-//! of `tandem_follower::robot_port`), for `tandem-scenarios run --distributed`.
+//! of `tandem_follower::process::robot_port`), for `tandem-scenarios run --distributed`.
 //!
 //! [`RemoteFollower`] is a [`Controller`] to the runner: each tick it publishes the sensors and
 //! waits for the joint command that answers them (the same stamp), sending the sensors again
@@ -13,7 +13,7 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tandem_follower::port::Telemetry;
-use tandem_follower::robot_port::{self, joint_command};
+use tandem_follower::process::robot_port::{self, joint_command};
 use tandem_shared::command::{JointCommand, VelocityCommand};
 use tandem_shared::keys::Topic;
 use tandem_shared::msg::Message;

@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 
 use std::time::Instant;
 use tandem_follower::model::RobotModel;
-use tandem_follower::robot_port::{self, vector3 as vec3};
+use tandem_follower::process::robot_port::{self, vector3 as vec3};
 use tandem_follower::{Configuration, Vector12};
 use tandem_leader::script::CommandScript;
 use tandem_shared::command::JointCommand;

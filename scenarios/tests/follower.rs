@@ -130,7 +130,7 @@ fn a_non_finite_reading_gives_damping_and_the_loop_recovers() {
     bad.joints.velocity[4] = f64::NAN;
     lp.tick(&bad, &leader);
     assert!(lp.command.is_finite());
-    assert_eq!(lp.command, tandem_follower::leg_control::damping(2.0));
+    assert_eq!(lp.command, tandem_follower::locomotion::leg_control::damping(2.0));
     assert_eq!(lp.follower.status().fallbacks, 1);
     lp.advance().unwrap();
     for _ in 0..400 {

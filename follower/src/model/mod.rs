@@ -6,14 +6,23 @@
 //! with their contact parameters, sites (IMU, LiDAR), joint limits and joint dynamics (armature,
 //! damping, friction loss). [`crate::Quadruped`] turns it into the fixed-size form that the
 //! kinematics and dynamics run on.
+//!
+//! Over it, the robot's mechanics: the fixed-size [`Quadruped`](crate::Quadruped), its
+//! [`kinematics`] (feet, leg Jacobians and the paper's operational-space Jacobian J(q), Eq. 3-4)
+//! and [`dynamics`] (M(q) by CRBA, η(q, ν) and inverse dynamics by RNEA), over the [`spatial`]
+//! algebra they share.
 
+pub mod dynamics;
+pub mod kinematics;
 pub mod mjcf;
+pub(crate) mod quadruped;
+pub mod spatial;
 
 use nalgebra::{Matrix3, Unit, UnitQuaternion, Vector3};
 use std::path::Path;
 
 /// The Go2 description shipped with tandem.
-pub const GO2_MJCF: &str = include_str!("../model/go2.xml");
+pub const GO2_MJCF: &str = include_str!("../../model/go2.xml");
 
 /// A robot description.
 #[derive(Debug, Clone, PartialEq)]

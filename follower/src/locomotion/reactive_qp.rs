@@ -47,7 +47,7 @@
 //! [`kkt_residual`] measures optimality independently of either solver.
 
 use crate::Vector12;
-use crate::kinematics::OperationalJacobian;
+use crate::model::kinematics::OperationalJacobian;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DataUpdateError, DefaultSettings, DefaultSolver, IPSolver, SolverError, SolverStatus,

@@ -16,9 +16,9 @@
 
 use crate::Quadruped;
 use crate::config::{LegConfig, SwingConfig};
-use crate::kinematics::OperationalJacobian;
-use crate::quadruped::{Matrix18, Vector12, Vector18};
-use crate::swing::FootTarget;
+use crate::locomotion::swing::FootTarget;
+use crate::model::kinematics::OperationalJacobian;
+use crate::model::quadruped::{Matrix18, Vector12, Vector18};
 use nalgebra::{Matrix3, Vector3};
 use tandem_shared::command::JointCommand;
 use tandem_shared::robot::LEG_COUNT;
@@ -154,7 +154,7 @@ pub fn damping(kd: f64) -> JointCommand {
 mod tests {
     use super::*;
     use crate::Configuration;
-    use crate::kinematics::FootPoint;
+    use crate::model::kinematics::FootPoint;
 
     fn stand() -> (Quadruped, Configuration) {
         let model = Quadruped::go2();

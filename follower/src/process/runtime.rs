@@ -34,7 +34,7 @@ use crate::config::FollowerConfig;
 use crate::controller::{Follower, FollowerError, FollowerStatus};
 use crate::model::RobotModel;
 use crate::port::{Controller, LeaderInput, Sensors, Telemetry};
-use crate::robot_port::{
+use crate::process::robot_port::{
     MAX_SENSOR_LEAP_S, RobotClient, imu, joint_command_message, joint_state, vector3,
 };
 use nalgebra::Vector3;
@@ -434,9 +434,9 @@ impl TelemetrySink {
             target_height_m: taps.height_m,
             stability_margin_m: taps.margin_m,
             taps_branch: match taps.branch {
-                crate::taps::TapsBranch::Stable => GaitState::BRANCH_STABLE,
-                crate::taps::TapsBranch::Marginal => GaitState::BRANCH_MARGINAL,
-                crate::taps::TapsBranch::Unstable => GaitState::BRANCH_UNSTABLE,
+                crate::locomotion::taps::TapsBranch::Stable => GaitState::BRANCH_STABLE,
+                crate::locomotion::taps::TapsBranch::Marginal => GaitState::BRANCH_MARGINAL,
+                crate::locomotion::taps::TapsBranch::Unstable => GaitState::BRANCH_UNSTABLE,
             },
             scheduled_stance: s.status.stance,
             contact: s.status.contact_probability.map(|p| p >= 0.5),

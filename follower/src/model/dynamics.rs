@@ -8,8 +8,8 @@
 //! armature adds to M's joint diagonal and armature·q̈ to the joint torques, as in MuJoCo.
 //! Everything is fixed-size: no call allocates.
 
-use crate::quadruped::{Configuration, Matrix18, Quadruped, Vector18};
-use crate::spatial::{Force, Motion, RigidInertia, Transform};
+use crate::model::quadruped::{Configuration, Matrix18, Quadruped, Vector18};
+use crate::model::spatial::{Force, Motion, RigidInertia, Transform};
 use nalgebra::Vector3;
 use tandem_shared::robot::Leg;
 

@@ -22,8 +22,8 @@
 //! forces act at the contact point below it, so the wrench estimator takes its Jacobians there
 //! ([`FootPoint::Contact`]; docs/decisions.md, Wrench Jacobians at the contact point).
 
-use crate::quadruped::{Configuration, LegModel, Matrix18, Quadruped, Vector12, Vector18};
-use crate::spatial::Transform;
+use crate::model::quadruped::{Configuration, LegModel, Matrix18, Quadruped, Vector12, Vector18};
+use crate::model::spatial::Transform;
 use nalgebra::{Matrix3, Vector3};
 use tandem_shared::robot::{LEG_COUNT, Leg};
 

@@ -2,8 +2,8 @@
 //! in fixed-size arrays built once from the typed [`RobotModel`].
 
 use crate::model::mjcf::ModelError;
+use crate::model::spatial::{RigidInertia, Transform};
 use crate::model::{BodyJoint, RobotModel, Shape};
-use crate::spatial::{RigidInertia, Transform};
 use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 use tandem_shared::robot::{JOINT_COUNT, JOINT_NAMES, LEG_COUNT, Leg, LegJoint, joint_index};
 

@@ -1,7 +1,7 @@
 //! Proprioceptive external-wrench estimation (paper Section II-C).
 //!
 //! The floating-base dynamics M(q)ν̇ + η(q, ν) = Sᵀτ + J(q)ᵀ F_e give, with J square and
-//! invertible (block-triangular, see [`crate::kinematics`]):
+//! invertible (block-triangular, see [`crate::model::kinematics`]):
 //!
 //! F̂_e = −(J(q)ᵀ)⁻¹ (Sᵀτ − η(q, ν) − M(q)ν̇)
 //!
@@ -11,9 +11,9 @@
 //! as tens of newtons, swing feet up to 175 N: docs/decisions.md, Wrench estimator inertial
 //! term), so it is an input here: pass ν̇ = 0 for the paper's form.
 
-use crate::filters::{Butterworth2, CutoffError};
-use crate::kinematics::{OperationalJacobian, SingularLeg};
-use crate::quadruped::{Matrix18, Vector18};
+use crate::estimation::filters::{Butterworth2, CutoffError};
+use crate::model::kinematics::{OperationalJacobian, SingularLeg};
+use crate::model::quadruped::{Matrix18, Vector18};
 use nalgebra::{Matrix3, Vector3, Vector6};
 use tandem_shared::robot::LEG_COUNT;
 
@@ -155,7 +155,7 @@ impl WrenchEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kinematics::FootPoint;
+    use crate::model::kinematics::FootPoint;
     use crate::{Configuration, Quadruped, Vector12};
     use nalgebra::{UnitQuaternion, Vector3};
 

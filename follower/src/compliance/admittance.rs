@@ -123,7 +123,7 @@ impl OverloadGuard {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::base_planner::{BasePlanner, BasePlannerParams, PlannerInput};
+    use crate::compliance::base_planner::{BasePlanner, BasePlannerParams, PlannerInput};
     use proptest::prelude::*;
 
     fn law() -> AdmittanceLaw {

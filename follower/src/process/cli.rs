@@ -128,7 +128,7 @@ impl RunArgs {
     }
 
     /// The network and recording options.
-    pub fn runtime_options(&self) -> anyhow::Result<crate::runtime::RuntimeOptions> {
+    pub fn runtime_options(&self) -> anyhow::Result<crate::process::runtime::RuntimeOptions> {
         use tandem_shared::transport::TransportConfig;
         if self.duration_s.is_some_and(|d| !(d.is_finite() && d > 0.0)) {
             anyhow::bail!("--duration-s: expected a positive number of seconds");
@@ -178,7 +178,7 @@ impl RunArgs {
                 path.display()
             );
         }
-        Ok(crate::runtime::RuntimeOptions {
+        Ok(crate::process::runtime::RuntimeOptions {
             robot: self.name.clone(),
             transport,
             record: self.record.clone(),
