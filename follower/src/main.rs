@@ -92,14 +92,18 @@ fn run(args: &RunArgs) -> ExitCode {
     match tandem_follower::process::runtime::run(config, &RobotModel::go2(), &options, &shutdown) {
         Ok(report) => {
             eprintln!(
-                "tandem-follower: stopped at {:.3} s after {} ticks ({} fallbacks); leader: {} \
+                "tandem-follower: stopped at {:.3} s after {} ticks ({} fallbacks, {} MPC failures, \
+                 {} QP solves not converged, {} controlled stops); leader: {} \
                  commands taken, {} stale, {} out of order, {} stamped ahead, {} heartbeats ({} missed, \
                  {} stamped ahead, {} leader sessions); {} rejected from other peers; {} malformed; \
                  {} LiDAR clouds ({} dropped); {} sensor sets refused; {} robot clock resets; {} \
                  answers repeated to the robot",
                 report.time_s,
-                report.ticks,
-                report.fallbacks,
+                report.counters.ticks,
+                report.counters.fallbacks,
+                report.counters.mpc_failures,
+                report.counters.qp_unconverged,
+                report.counters.overloads,
                 report.link.commands_accepted,
                 report.link.commands_stale,
                 report.link.commands_out_of_order,

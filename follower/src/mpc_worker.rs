@@ -1,4 +1,7 @@
-//! ConvexMPC on its own thread (docs/conventions.md, Real-time rules): the control tick posts
+//! Where ConvexMPC runs ([`MpcRunner`]): in [`LockStep`] inside the tick, or in [`MpcWorker`]
+//! on its own thread, as `mpc.thread` says ([`runner`]).
+//!
+//! On its own thread (docs/conventions.md, Real-time rules), the control tick posts
 //! the latest problem into a single-slot mailbox and picks up the latest plan from another, both
 //! with `try_lock`, so it never waits for the solver. A posted problem overwrites one the worker
 //! has not started; a finished plan overwrites one the tick has not taken. Both slots are
@@ -7,7 +10,10 @@
 //! A failed solve is counted and, if asked, saved as a replayable problem file
 //! ([`crate::locomotion::mpc::MpcProblem`]); the last good plan stays in its slot.
 
-use crate::locomotion::mpc::{ConvexMpc, MpcInput, MpcPlan, MpcSettings, MpcSetupError, MpcState};
+use crate::config::MpcConfig;
+use crate::locomotion::mpc::{
+    ConvexMpc, MpcInput, MpcPlan, MpcRunner, MpcSettings, MpcSetupError, MpcState,
+};
 use nalgebra::Vector3;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -34,6 +40,85 @@ pub fn dump_failure(mpc: &ConvexMpc, input: &MpcInput, dir: &Option<PathBuf>, fa
         let path = dir.join(format!("mpc-failure-{failures}.json"));
         // A failed write must not stop the controller; the failure itself is counted.
         let _ = std::fs::create_dir_all(dir).and_then(|()| mpc.dump_problem(input, &path));
+    }
+}
+
+/// The runner `mpc.thread` asks for, solving problems of `settings`; failing problems go to
+/// `mpc.dump_failures_to` when set.
+pub fn runner(
+    settings: MpcSettings,
+    config: &MpcConfig,
+) -> Result<Box<dyn MpcRunner>, MpcSetupError> {
+    let dump_dir =
+        (!config.dump_failures_to.is_empty()).then(|| PathBuf::from(&config.dump_failures_to));
+    Ok(if config.thread {
+        Box::new(MpcWorker::spawn(settings, dump_dir)?)
+    } else {
+        Box::new(LockStep::new(settings, config.delay_s, dump_dir)?)
+    })
+}
+
+/// Solves inside the tick; the plan waits until its simulated delay has passed, so a simulated
+/// run is deterministic and as slow as the machine needs.
+pub struct LockStep {
+    mpc: Box<ConvexMpc>,
+    delay_s: f64,
+    dump_dir: Option<PathBuf>,
+    /// When the pending plan takes effect and when its state was taken.
+    pending: Option<(f64, f64)>,
+    pending_plan: MpcPlan,
+    failures: u64,
+}
+
+impl LockStep {
+    /// A lock-step runner whose plans take effect `delay_s` after their state was taken.
+    pub fn new(
+        settings: MpcSettings,
+        delay_s: f64,
+        dump_dir: Option<PathBuf>,
+    ) -> Result<Self, MpcSetupError> {
+        let pending_plan = MpcPlan::empty(settings.horizon, settings.dt);
+        Ok(Self {
+            mpc: Box::new(ConvexMpc::new(settings)?),
+            delay_s,
+            dump_dir,
+            pending: None,
+            pending_plan,
+            failures: 0,
+        })
+    }
+}
+
+impl MpcRunner for LockStep {
+    fn post(&mut self, input: &MpcInput, time_s: f64) {
+        match self.mpc.solve(input) {
+            Ok(plan) => {
+                self.pending_plan.copy_from(plan);
+                self.pending = Some((time_s + self.delay_s, time_s));
+            }
+            Err(_) => {
+                self.failures += 1;
+                dump_failure(&self.mpc, input, &self.dump_dir, self.failures);
+            }
+        }
+    }
+
+    fn take(&mut self, time_s: f64, plan: &mut MpcPlan) -> Option<f64> {
+        let (effective, solved) = self.pending?;
+        if time_s + 1e-9 < effective {
+            return None;
+        }
+        std::mem::swap(plan, &mut self.pending_plan);
+        self.pending = None;
+        Some(solved)
+    }
+
+    fn failures(&self) -> u64 {
+        self.failures
+    }
+
+    fn dropped_posts(&self) -> u64 {
+        0
     }
 }
 
@@ -182,6 +267,24 @@ impl MpcWorker {
     /// Posts that found the slot busy.
     pub fn dropped_posts(&self) -> u64 {
         self.dropped_posts
+    }
+}
+
+impl MpcRunner for MpcWorker {
+    fn post(&mut self, input: &MpcInput, time_s: f64) {
+        MpcWorker::post(self, input, time_s);
+    }
+
+    fn take(&mut self, _time_s: f64, plan: &mut MpcPlan) -> Option<f64> {
+        MpcWorker::take(self, plan)
+    }
+
+    fn failures(&self) -> u64 {
+        MpcWorker::failures(self)
+    }
+
+    fn dropped_posts(&self) -> u64 {
+        MpcWorker::dropped_posts(self)
     }
 }
 

@@ -110,6 +110,44 @@ pub struct Telemetry {
     pub velocity: Vector3<f64>,
     /// In a controlled stop: a force beyond what the feet can resist has set the leader aside.
     pub controlled_stop: bool,
+    /// The controller's counters so far.
+    pub counters: TickCounters,
+}
+
+/// What the follower's stages count, summed since it started: the part of its tick report
+/// that telemetry, `tandem_msgs/FollowerStatus` and `summary.json` carry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct TickCounters {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Ticks that ended in the damping fallback (a bad reading, a fall, no answer).
+    pub fallbacks: u64,
+    /// MPC problems made (solved in lock-step, or posted to the MPC thread).
+    pub mpc_solves: u64,
+    /// MPC solves that failed (the last good plan stayed).
+    pub mpc_failures: u64,
+    /// MPC problems dropped because the MPC thread was taking the last one at that instant.
+    pub mpc_posts_dropped: u64,
+    /// Reactive QP solves that did not converge within the iteration cap.
+    pub qp_unconverged: u64,
+    /// Controlled stops entered (a force beyond what the feet can resist).
+    pub overloads: u64,
+}
+
+impl TickCounters {
+    /// The sum of two runs' counts (a controller rebuilt after a robot clock reset goes on
+    /// counting where the old one stopped).
+    pub fn plus(&self, other: &TickCounters) -> TickCounters {
+        TickCounters {
+            ticks: self.ticks + other.ticks,
+            fallbacks: self.fallbacks + other.fallbacks,
+            mpc_solves: self.mpc_solves + other.mpc_solves,
+            mpc_failures: self.mpc_failures + other.mpc_failures,
+            mpc_posts_dropped: self.mpc_posts_dropped + other.mpc_posts_dropped,
+            qp_unconverged: self.qp_unconverged + other.qp_unconverged,
+            overloads: self.overloads + other.overloads,
+        }
+    }
 }
 
 impl Telemetry {
@@ -124,6 +162,7 @@ impl Telemetry {
             obstacle_distance_m: f64::INFINITY,
             velocity: Vector3::zeros(),
             controlled_stop: false,
+            counters: TickCounters::default(),
         }
     }
 }

@@ -2,6 +2,8 @@
 //! the time of one tick without the MPC solve (criterion's estimate is the mean of the timed
 //! ticks; the median and p99 of every timed tick are printed at the end), and for comparison a
 //! tick that includes its lock-step MPC solve. The physics steps between ticks are not timed.
+//! Each of the tick's four stages (estimation, compliance, gait, whole body) is timed too, and
+//! its median and p99 over the ticks without the MPC are printed.
 //! `cargo bench -p tandem-scenarios --bench follower_tick`.
 //!
 //! And the tick without the MPC once more in the same run, while an intruder with a valid team
@@ -17,22 +19,38 @@ use std::cell::RefCell;
 use std::path::Path;
 use std::time::{Duration, Instant};
 use tandem_follower::config::FollowerConfig;
+use tandem_follower::controller::{Stage, StageObserver};
 use tandem_follower::port::LeaderInput;
 use tandem_scenarios::closed_loop::ClosedLoop;
 use tandem_scenarios::scenario::Scenario;
 use tandem_shared::command::VelocityCommand;
 
-/// One tick, timed, then the untimed physics; whether the tick solved the MPC.
-fn tick(lp: &mut ClosedLoop) -> (Duration, bool) {
+/// The time each stage of a tick took.
+struct StageTimer {
+    last: Instant,
+    took: [Duration; 4],
+}
+
+impl StageObserver for StageTimer {
+    fn stage_done(&mut self, stage: Stage) {
+        let now = Instant::now();
+        self.took[stage as usize] = now - self.last;
+        self.last = now;
+    }
+}
+
+/// One tick, timed, then the untimed physics; whether the tick solved the MPC; its stages' times.
+fn tick(lp: &mut ClosedLoop) -> (Duration, bool, [Duration; 4]) {
     let sensors = lp.sensors();
     let leader = LeaderInput::fresh(VelocityCommand { vx: 0.3, vy: 0.0, yaw_rate: 0.0 });
-    let solves = lp.follower.status().mpc_solves;
+    let solves = lp.follower.report().counters.mpc_solves;
     let start = Instant::now();
-    lp.tick(&sensors, &leader);
+    let mut stages = StageTimer { last: start, took: [Duration::ZERO; 4] };
+    lp.follower.tick_observed(&sensors, &leader, &mut lp.command, &mut stages);
     let elapsed = start.elapsed();
-    let solved = lp.follower.status().mpc_solves > solves;
+    let solved = lp.follower.report().counters.mpc_solves > solves;
     lp.advance().unwrap();
-    (elapsed, solved)
+    (elapsed, solved, stages.took)
 }
 
 fn percentile(sorted: &[Duration], p: f64) -> Duration {
@@ -132,6 +150,7 @@ fn bench(c: &mut Criterion) {
         tick(&mut lp.borrow_mut());
     }
     let plain = RefCell::new(Vec::new());
+    let plain_stages = RefCell::new(Vec::new());
     let solving = RefCell::new(Vec::new());
     let mut group = c.benchmark_group("follower_tick");
     group.bench_function("tick without the MPC solve", |b| {
@@ -139,11 +158,12 @@ fn bench(c: &mut Criterion) {
             let mut total = Duration::ZERO;
             let mut timed = 0;
             while timed < iters {
-                let (elapsed, solved) = tick(&mut lp.borrow_mut());
+                let (elapsed, solved, stages) = tick(&mut lp.borrow_mut());
                 if solved {
                     solving.borrow_mut().push(elapsed);
                 } else {
                     plain.borrow_mut().push(elapsed);
+                    plain_stages.borrow_mut().push(stages);
                     total += elapsed;
                     timed += 1;
                 }
@@ -165,7 +185,7 @@ fn bench(c: &mut Criterion) {
             let mut total = Duration::ZERO;
             let mut timed = 0;
             while timed < iters {
-                let (elapsed, solved) = tick(&mut lp.borrow_mut());
+                let (elapsed, solved, _) = tick(&mut lp.borrow_mut());
                 if solved {
                     flooded_solving.borrow_mut().push(elapsed);
                 } else {
@@ -210,7 +230,20 @@ fn bench(c: &mut Criterion) {
             );
         }
     }
-    assert_eq!(lp.borrow().follower.status().fallbacks, 0, "the loop kept walking");
+    let stages = plain_stages.into_inner();
+    for stage in Stage::ALL {
+        let mut s: Vec<Duration> = stages.iter().map(|took| took[stage as usize]).collect();
+        s.sort();
+        if !s.is_empty() {
+            println!(
+                "  stage {}: median {:?}, p99 {:?}",
+                stage.name(),
+                percentile(&s, 0.5),
+                percentile(&s, 0.99)
+            );
+        }
+    }
+    assert_eq!(lp.borrow().follower.report().counters.fallbacks, 0, "the loop kept walking");
 }
 
 criterion_group!(benches, bench);

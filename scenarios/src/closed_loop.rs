@@ -69,7 +69,7 @@ impl ClosedLoop {
 
     /// One control tick on `sensors` (usually [`ClosedLoop::sensors`]).
     pub fn tick(&mut self, sensors: &Sensors, leader: &LeaderInput) {
-        self.follower.step(sensors, leader, &mut self.command);
+        self.follower.tick(sensors, leader, &mut self.command);
     }
 
     /// Advances the physics by one control period with the command in force.

@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use tandem_follower::port::Telemetry;
+use tandem_follower::port::{Telemetry, TickCounters};
 use tandem_follower::process::robot_port::{self, joint_command};
 use tandem_shared::command::{JointCommand, VelocityCommand};
 use tandem_shared::keys::Topic;
@@ -109,6 +109,15 @@ impl RemoteFollower {
             })?,
             keep(node, name, Topic::Status, &latest, |t, m: &FollowerStatus| {
                 t.controlled_stop = m.mode == FollowerStatus::MODE_STOPPING;
+                t.counters = TickCounters {
+                    ticks: m.ticks,
+                    fallbacks: m.fallbacks,
+                    mpc_solves: m.mpc_solves,
+                    mpc_failures: m.mpc_failures,
+                    mpc_posts_dropped: m.mpc_posts_dropped,
+                    qp_unconverged: m.qp_unconverged,
+                    overloads: m.overloads,
+                };
             })?,
             keep(node, name, Topic::CbfState, &latest, |t, m: &CbfState| {
                 t.obstacle_distance_m = if m.has_obstacle { m.distance_m } else { f64::INFINITY };

@@ -22,6 +22,7 @@ use std::path::{Path, PathBuf};
 
 use std::time::Instant;
 use tandem_follower::model::RobotModel;
+use tandem_follower::port::TickCounters;
 use tandem_follower::process::robot_port::{self, vector3 as vec3};
 use tandem_follower::{Configuration, Vector12};
 use tandem_leader::script::CommandScript;
@@ -154,6 +155,10 @@ pub struct Summary {
     pub criteria: Vec<CriterionResult>,
     /// FNV-1a 64 digest of `run.mcap`: equal for equal seeds.
     pub digest: String,
+    /// Each controlled robot's controller counters at the end (ticks, fallbacks, MPC and QP
+    /// failures, controlled stops), by robot name; robots whose controller reports none (a PD
+    /// stand, motors off) are absent.
+    pub controllers: std::collections::BTreeMap<String, TickCounters>,
 }
 
 /// The fall rule (docs/conventions.md, Interface 2): trunk origin below 0.15 m, |roll| or
@@ -790,6 +795,10 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         metrics: metrics.iter().map(|(k, v)| (k.to_string(), v)).collect(),
         criteria,
         digest: format!("{digest:016x}"),
+        controllers: robots
+            .iter()
+            .filter_map(|r| Some((r.name.clone(), r.controller.telemetry()?.counters)))
+            .collect(),
     };
     write_atomically(
         &options.out_dir.join("summary.json"),

@@ -8,6 +8,7 @@ mod counting_allocator;
 use counting_allocator::allocations_in;
 use std::path::Path;
 use tandem_follower::config::FollowerConfig;
+use tandem_follower::estimation::TickFault;
 use tandem_follower::port::LeaderInput;
 use tandem_scenarios::closed_loop::ClosedLoop;
 use tandem_scenarios::runner::{self, Backend, RunOptions};
@@ -100,10 +101,10 @@ fn the_control_tick_allocates_nothing_but_clarabel_does_in_a_solve() {
     // 2 s: standing, the start of the trot, walking and turning.
     for k in 0..1000 {
         let sensors = lp.sensors();
-        let solves = lp.follower.status().mpc_solves;
+        let solves = lp.follower.report().counters.mpc_solves;
         let count = allocations_in(|| lp.tick(&sensors, &leader));
         if k >= 1 {
-            if lp.follower.status().mpc_solves > solves {
+            if lp.follower.report().counters.mpc_solves > solves {
                 assert!(count <= 1, "tick {k} with an MPC solve allocated {count} times");
                 with_solve += 1;
             } else {
@@ -114,7 +115,7 @@ fn the_control_tick_allocates_nothing_but_clarabel_does_in_a_solve() {
         lp.advance().unwrap();
     }
     assert!(plain > 800 && with_solve > 50, "{plain} plain ticks, {with_solve} with a solve");
-    assert_eq!(lp.follower.status().fallbacks, 0);
+    assert_eq!(lp.follower.report().counters.fallbacks, 0);
 }
 
 #[test]
@@ -131,7 +132,8 @@ fn a_non_finite_reading_gives_damping_and_the_loop_recovers() {
     lp.tick(&bad, &leader);
     assert!(lp.command.is_finite());
     assert_eq!(lp.command, tandem_follower::locomotion::leg_control::damping(2.0));
-    assert_eq!(lp.follower.status().fallbacks, 1);
+    assert_eq!(lp.follower.report().counters.fallbacks, 1);
+    assert_eq!(lp.follower.report().fault, Some(TickFault::NonFiniteSensors), "named");
     lp.advance().unwrap();
     for _ in 0..400 {
         let sensors = lp.sensors();
@@ -139,7 +141,8 @@ fn a_non_finite_reading_gives_damping_and_the_loop_recovers() {
         assert!(lp.command.is_finite());
         lp.advance().unwrap();
     }
-    assert_eq!(lp.follower.status().fallbacks, 1, "one bad reading, one fallback");
+    assert_eq!(lp.follower.report().counters.fallbacks, 1, "one bad reading, one fallback");
+    assert_eq!(lp.follower.report().fault, None, "the next tick made its command");
     let height = lp.sim.robot_state(0).config.position.z;
     assert!(height > 0.25, "still standing after the bad reading: {height}");
 }
@@ -162,10 +165,10 @@ fn a_stale_leader_command_counts_as_a_stop() {
     let moved = |lp: &ClosedLoop| lp.sim.robot_state(0).config.position.x;
     assert!(moved(&fresh) > 0.4, "the fresh command walks: {}", moved(&fresh));
     assert!(moved(&stale).abs() < 0.1, "the stale one stands: {}", moved(&stale));
-    let reference = fresh.follower.status().reference_velocity.x;
+    let reference = fresh.follower.report().reference_velocity.x;
     assert!(reference > 0.4, "{reference}");
     // Only the admittance term (estimator noise inside the dead band, mostly) moves it.
-    let stale_reference = stale.follower.status().reference_velocity.x;
+    let stale_reference = stale.follower.report().reference_velocity.x;
     assert!(stale_reference.abs() < 0.05, "{stale_reference}");
 }
 
@@ -183,7 +186,7 @@ fn with_the_mpc_on_its_own_thread_the_tick_allocates_nothing_and_the_robot_walks
     let state = lp.sim.robot_state(0);
     assert!(state.config.position.z > 0.25, "standing: {}", state.config.position.z);
     assert!(state.config.position.x > 0.4, "walked: {}", state.config.position.x);
-    let status = lp.follower.status();
+    let status = lp.follower.report().counters;
     assert_eq!((status.fallbacks, status.mpc_failures), (0, 0));
     assert!(status.mpc_solves > 90, "a problem every 30 ms: {}", status.mpc_solves);
 }

@@ -159,12 +159,12 @@ mod tests {
         let dt = 0.002;
         let mut peak = Vector2::<f64>::zeros();
         for _ in 0..(seconds / dt) as usize {
-            let extra = law.acceleration(&force, normal);
+            let acceleration =
+                planner.tracking_acceleration(&Vector2::zeros()) + law.acceleration(&force, normal);
             let r = planner.step(
                 &PlannerInput {
-                    velocity_command: Vector2::zeros(),
+                    acceleration,
                     yaw_rate_command: 0.0,
-                    extra_acceleration: extra,
                     estimated_velocity: planner.reference().velocity,
                 },
                 dt,

@@ -1,11 +1,10 @@
 //! Acceleration-limited base reference generation (paper Section II-D, Eq. velocity_update, with
 //! the acceleration of Eq. acc_admittance and the saturation of Section III).
 //!
-//! Each tick: the commanded acceleration in the base frame is
-//! a′ = K_b (v_cmd − ṙ_d) + a_extra, where ṙ_d is the desired velocity expressed in B by the
-//! desired yaw and a_extra carries the admittance term K_f F̂ and the CBF correction a_b* ô of
-//! the compliance layer (zero without it); a′ is clamped per component to ±a_max in B (as the
-//! paper clamps), rotated by yaw into G, and integrated:
+//! Each tick the compliance stage hands over the commanded acceleration in the base frame,
+//! a′ = K_b (v_cmd − ṙ_d) + K_f F̂ (its tracking part is [`BasePlanner::tracking_acceleration`],
+//! ṙ_d expressed in B by the desired yaw), already filtered by the CBF; a′ is clamped per
+//! component to ±a_max in B (as the paper clamps), rotated by yaw into G, and integrated:
 //!
 //! - ṙ_d,k = clamp(ṙ_d,k−1 + a Δt, ±v_max) per component in G;
 //! - r_d,k = r_d,k−1 + ṙ_d,k−1 Δt + ½ a Δt² (the paper writes ṙ_d,k here, which counts the
@@ -44,12 +43,11 @@ impl BasePlannerParams {
 /// What the planner is told each tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlannerInput {
-    /// The leader's velocity command v_cmd (x, y in B) [m/s].
-    pub velocity_command: Vector2<f64>,
+    /// The commanded acceleration a′ (x, y in B): tracking, admittance and the CBF's
+    /// correction, before the clamp [m/s²].
+    pub acceleration: Vector2<f64>,
     /// The commanded yaw rate [rad/s].
     pub yaw_rate_command: f64,
-    /// Extra acceleration in B (admittance and CBF terms) [m/s²].
-    pub extra_acceleration: Vector2<f64>,
     /// The estimated base velocity (x, y in G) [m/s].
     pub estimated_velocity: Vector2<f64>,
 }
@@ -108,7 +106,7 @@ impl BasePlanner {
     }
 
     /// The tracking part of the commanded acceleration, K_b (v_cmd − ṙ_d) in B (the heading
-    /// frame of the desired yaw): the caller adds the admittance and CBF terms to it.
+    /// frame of the desired yaw): the caller adds the admittance term and filters the sum.
     pub fn tracking_acceleration(&self, velocity_command: &Vector2<f64>) -> Vector2<f64> {
         let r = &self.reference;
         (velocity_command - Rotation2::new(r.yaw).inverse() * r.velocity) * self.params.k_b
@@ -119,9 +117,7 @@ impl BasePlanner {
         let p = &self.params;
         let r = &mut self.reference;
         let yaw = Rotation2::new(r.yaw);
-        let velocity_b = yaw.inverse() * r.velocity;
-        let wanted = (input.velocity_command - velocity_b) * p.k_b + input.extra_acceleration;
-        let clamped_b = wanted.zip_map(&p.max_acceleration, |a, m| a.clamp(-m, m));
+        let clamped_b = input.acceleration.zip_map(&p.max_acceleration, |a, m| a.clamp(-m, m));
         let a = yaw * clamped_b;
         let previous_velocity = r.velocity;
         let velocity = (previous_velocity + a * dt).zip_map(&p.max_velocity, |v, m| v.clamp(-m, m));
@@ -154,12 +150,27 @@ mod tests {
         }
     }
 
-    fn tracking(command: Vector2<f64>) -> PlannerInput {
-        PlannerInput {
-            velocity_command: command,
-            yaw_rate_command: 0.0,
-            extra_acceleration: Vector2::zeros(),
-            estimated_velocity: Vector2::zeros(),
+    fn tracking(command: Vector2<f64>) -> Tracking {
+        Tracking { command, yaw_rate_command: 0.0, extra: Vector2::zeros(), estimated: None }
+    }
+
+    /// A velocity command, held: each step tracks it with the planner's own K_b term.
+    struct Tracking {
+        command: Vector2<f64>,
+        yaw_rate_command: f64,
+        extra: Vector2<f64>,
+        /// The estimated velocity; `None` follows the reference itself.
+        estimated: Option<Vector2<f64>>,
+    }
+
+    impl Tracking {
+        fn step<'a>(&self, planner: &'a mut BasePlanner, dt: f64) -> &'a BaseReference {
+            let input = PlannerInput {
+                acceleration: planner.tracking_acceleration(&self.command) + self.extra,
+                yaw_rate_command: self.yaw_rate_command,
+                estimated_velocity: self.estimated.unwrap_or(planner.reference().velocity),
+            };
+            planner.step(&input, dt)
         }
     }
 
@@ -167,10 +178,9 @@ mod tests {
     fn the_velocity_settles_on_the_command_as_a_first_order_system() {
         let mut planner = BasePlanner::new(params(), Vector2::zeros(), 0.0);
         let dt = 0.002;
-        let mut input = tracking(Vector2::new(0.5, 0.0));
+        let input = tracking(Vector2::new(0.5, 0.0));
         for k in 0..2500 {
-            input.estimated_velocity = planner.reference().velocity;
-            planner.step(&input, dt);
+            input.step(&mut planner, dt);
             // Below the acceleration limit v = v_cmd (1 − e^{−K_b t}) (the paper's closed form).
             let t = (k + 1) as f64 * dt;
             let expected = 0.5 * (1.0 - (-t).exp());
@@ -186,12 +196,11 @@ mod tests {
     fn limits_hold_and_position_integrates_exactly() {
         let mut planner = BasePlanner::new(params(), Vector2::new(1.0, 2.0), 0.7);
         let dt = 0.002;
-        let mut input = tracking(Vector2::new(5.0, -5.0));
+        let input = tracking(Vector2::new(5.0, -5.0));
         let mut expected_position = Vector2::new(1.0, 2.0);
         for _ in 0..3000 {
-            input.estimated_velocity = planner.reference().velocity;
             let v0 = planner.reference().velocity;
-            let r = *planner.step(&input, dt);
+            let r = *input.step(&mut planner, dt);
             let a_b = Rotation2::new(0.7).inverse() * r.acceleration;
             assert!(a_b.x.abs() <= 1.0 + 1e-12 && a_b.y.abs() <= 0.8 + 1e-12, "{a_b}");
             assert!(r.velocity.x.abs() <= 1.0 + 1e-12 && r.velocity.y.abs() <= 0.5 + 1e-12);
@@ -204,10 +213,9 @@ mod tests {
     fn a_body_frame_command_moves_along_the_heading() {
         let yaw = std::f64::consts::FRAC_PI_2;
         let mut planner = BasePlanner::new(params(), Vector2::zeros(), yaw);
-        let mut input = tracking(Vector2::new(0.3, 0.0));
+        let input = tracking(Vector2::new(0.3, 0.0));
         for _ in 0..5000 {
-            input.estimated_velocity = planner.reference().velocity;
-            planner.step(&input, 0.002);
+            input.step(&mut planner, 0.002);
         }
         let v = planner.reference().velocity;
         assert!(
@@ -222,9 +230,9 @@ mod tests {
         p.velocity_band = 0.1;
         let mut planner = BasePlanner::new(p, Vector2::zeros(), 0.0);
         let mut input = tracking(Vector2::new(1.0, 0.0));
-        input.estimated_velocity = Vector2::new(0.0, -0.4);
+        input.estimated = Some(Vector2::new(0.0, -0.4));
         for _ in 0..2000 {
-            let r = planner.step(&input, 0.002);
+            let r = input.step(&mut planner, 0.002);
             assert!(
                 r.velocity.x <= 0.1 + 1e-12 && (r.velocity.y + 0.4).abs() <= 0.1 + 1e-12,
                 "{}",
@@ -234,11 +242,11 @@ mod tests {
     }
 
     #[test]
-    fn extra_acceleration_is_added_before_the_clamp() {
+    fn the_commanded_acceleration_is_clamped_per_axis() {
         let mut planner = BasePlanner::new(params(), Vector2::zeros(), 0.0);
         let mut input = tracking(Vector2::zeros());
-        input.extra_acceleration = Vector2::new(3.0, 0.2);
-        let r = planner.step(&input, 0.002);
+        input.extra = Vector2::new(3.0, 0.2);
+        let r = input.step(&mut planner, 0.002);
         assert_eq!(r.acceleration, Vector2::new(1.0, 0.2));
     }
 
@@ -249,7 +257,7 @@ mod tests {
         input.yaw_rate_command = 3.0;
         let mut last = 0.0;
         for _ in 0..3000 {
-            let r = planner.step(&input, 0.002);
+            let r = input.step(&mut planner, 0.002);
             assert!(r.yaw_rate <= 1.5 + 1e-12 && r.yaw_rate - last <= 2.0 * 0.002 + 1e-12);
             last = r.yaw_rate;
         }

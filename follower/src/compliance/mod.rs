@@ -5,3 +5,225 @@
 pub mod admittance;
 pub mod base_planner;
 pub mod cbf;
+
+use crate::compliance::admittance::{
+    AdmittanceLaw, AdmittanceParams, OverloadGuard, OverloadParams,
+};
+use crate::compliance::base_planner::{
+    BasePlanner, BasePlannerParams, BaseReference, PlannerInput,
+};
+use crate::compliance::cbf::{Cbf, CbfOutput, CloudStats, Segment};
+use crate::config::{ConfigError, FollowerConfig};
+use crate::estimation::BaseEstimate;
+use crate::estimation::filters::{Butterworth2, CutoffError};
+use crate::port::LeaderInput;
+use nalgebra::{Isometry3, Rotation2, Vector2};
+use tandem_shared::command::VelocityCommand;
+
+/// Low-pass on the total normal force that sets |F|max for the controlled stop: the wrench's
+/// default cutoff, so both sides of |F̂| > |F|max are smoothed alike [Hz].
+pub const OVERLOAD_NORMAL_CUTOFF_HZ: f64 = 3.0;
+
+/// The compliance stage's output: where the base should be.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ComplianceOutput {
+    /// The planner's reference r_d, ṙ_d, yaw.
+    pub reference: BaseReference,
+    /// The admittance acceleration K_f F̂_b (heading frame) [m/s²].
+    pub admittance_acceleration: Vector2<f64>,
+    /// In the controlled stop (see [`OverloadGuard`]).
+    pub overloaded: bool,
+    /// The CBF's evaluation this tick.
+    pub barrier: CbfOutput,
+}
+
+impl ComplianceOutput {
+    /// The distance to the obstacle the CBF sees, infinite when none [m].
+    pub fn obstacle_distance_m(&self) -> f64 {
+        if self.barrier.obstacle { self.barrier.distance_m } else { f64::INFINITY }
+    }
+}
+
+/// Why a compliance stage could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ComplianceError {
+    /// A parameter is out of range.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The normal-force filter's cutoff is not usable.
+    #[error("filters: {0}")]
+    Filter(#[from] CutoffError),
+}
+
+/// The compliance stage (paper Sections II-D to II-F): the overload guard, the admittance law
+/// K_f F̂_b, the CBF on the whole commanded acceleration, and the acceleration-limited planner
+/// that integrates what the CBF lets through into the base reference.
+pub struct Compliance {
+    admittance: AdmittanceLaw,
+    admittance_enabled: bool,
+    overload: OverloadGuard,
+    normal_filter: Butterworth2<1>,
+    cbf: Cbf,
+    cbf_enabled: bool,
+    lidar_in_base: Isometry3<f64>,
+    rod: Option<Segment>,
+    planner: BasePlanner,
+    command_timeout_s: f64,
+    compliant_after_s: f64,
+    started: bool,
+    overloads: u64,
+    cloud: CloudStats,
+}
+
+impl Compliance {
+    /// The stage for a follower configured by `config`, its LiDAR mounted at `lidar_in_base`.
+    pub fn new(
+        config: &FollowerConfig,
+        lidar_in_base: Isometry3<f64>,
+    ) -> Result<Self, ComplianceError> {
+        let p = &config.planner;
+        let k_b = if p.k_b > 0.0 {
+            p.k_b
+        } else {
+            BasePlannerParams::paper_k_b(p.max_acceleration_mps2[0], p.max_velocity_mps[0])
+        };
+        let planner = BasePlanner::new(
+            BasePlannerParams {
+                max_acceleration: Vector2::from(p.max_acceleration_mps2),
+                max_velocity: Vector2::from(p.max_velocity_mps),
+                k_b,
+                velocity_band: p.velocity_band_mps,
+                max_yaw_acceleration: p.max_yaw_acceleration_radps2,
+                max_yaw_rate: p.max_yaw_rate_radps,
+            },
+            Vector2::zeros(),
+            0.0,
+        );
+        let a = &config.admittance;
+        Ok(Self {
+            admittance: AdmittanceLaw {
+                params: AdmittanceParams {
+                    max_acceleration: Vector2::from(p.max_acceleration_mps2),
+                    friction: a.friction,
+                    dead_band_n: a.dead_band_n,
+                    min_max_force_n: a.min_max_force_n,
+                },
+            },
+            admittance_enabled: a.enabled,
+            overload: OverloadGuard::new(OverloadParams {
+                after_s: a.overload_after_s,
+                release_s: a.overload_release_s,
+            }),
+            normal_filter: Butterworth2::new(OVERLOAD_NORMAL_CUTOFF_HZ, config.control.rate_hz)?,
+            cbf: Cbf::new(config.cbf_params(p.max_acceleration_mps2[0]))
+                .map_err(|problem| ConfigError::Invalid { key: "cbf", problem })?,
+            cbf_enabled: config.cbf.enabled,
+            lidar_in_base,
+            rod: match config.cbf.rod_m.as_slice() {
+                [start, end] => Some(Segment { start: (*start).into(), end: (*end).into() }),
+                _ => None,
+            },
+            planner,
+            command_timeout_s: config.control.command_timeout_s,
+            compliant_after_s: config.gait.start_after_s,
+            started: false,
+            overloads: 0,
+            cloud: CloudStats::default(),
+        })
+    }
+
+    /// Controlled stops entered.
+    pub fn overloads(&self) -> u64 {
+        self.overloads
+    }
+
+    /// What the CBF made of the last cloud it took.
+    pub fn cloud(&self) -> CloudStats {
+        self.cloud
+    }
+
+    /// Takes a LiDAR cloud stamped `time_s` (points in the LiDAR frame) with the trunk at
+    /// `base_in_world`; with the CBF off it is ignored.
+    pub fn observe(&mut self, time_s: f64, points: &[[f32; 3]], base_in_world: &Isometry3<f64>) {
+        if self.cbf_enabled
+            && let Some(stats) =
+                self.cbf.observe(time_s, points, &self.lidar_in_base, base_in_world, self.rod)
+        {
+            self.cloud = stats;
+        }
+    }
+
+    /// One tick at robot time `time_s`, `elapsed_s` after the first, `dt` after the last.
+    pub fn update(
+        &mut self,
+        estimate: &BaseEstimate,
+        leader: &LeaderInput,
+        time_s: f64,
+        elapsed_s: f64,
+        dt: f64,
+    ) -> ComplianceOutput {
+        let wrench = &estimate.wrench;
+        // |F|max = μ N from the estimated normal forces; beyond it for long, a controlled stop
+        // (once the tare is taken: before it, the wrench still holds the robot's own bias). The
+        // guard compares F̂, which is low-passed, with an N low-passed alike: the raw sum jumps
+        // by half at every touchdown and would reset the guard's count.
+        let mut smooth_normal = [estimate.total_normal_n];
+        self.normal_filter.filter(&[estimate.total_normal_n], &mut smooth_normal);
+        let max_force = self.admittance.max_force(smooth_normal[0]);
+        let compliant = elapsed_s >= self.compliant_after_s;
+        let was_overloaded = self.overload.stopped();
+        let overloaded =
+            compliant && self.overload.update(wrench.base_force.xy().norm(), max_force, dt);
+        self.overloads += u64::from(overloaded && !was_overloaded);
+
+        // The leader's command, or a stop when it is stale or the robot is overloaded.
+        let command = if !overloaded
+            && leader.age_s <= self.command_timeout_s
+            && leader.command.is_finite()
+        {
+            leader.command
+        } else {
+            VelocityCommand::STOP
+        };
+        if !self.started {
+            self.started = true;
+            self.planner.reset(estimate.com.xy(), Vector2::zeros(), estimate.rpy.z);
+        }
+        // The admittance term K_f F̂_b (paper Eq. acc_admittance) in the heading frame, once the
+        // tare is taken, and not in the controlled stop.
+        let heading = Rotation2::new(self.planner.reference().yaw);
+        let admittance = if self.admittance_enabled && compliant && !overloaded {
+            self.admittance.acceleration(
+                &(heading.inverse() * wrench.base_force.xy()),
+                estimate.total_normal_n,
+            )
+        } else {
+            Vector2::zeros()
+        };
+        // The CBF filters the whole commanded acceleration (tracking + admittance) in G; the
+        // planner integrates what it lets through.
+        let nominal =
+            self.planner.tracking_acceleration(&Vector2::new(command.vx, command.vy)) + admittance;
+        let barrier = self.cbf.filter(
+            time_s,
+            estimate.state.position.xy(),
+            estimate.state.velocity.xy(),
+            heading * nominal,
+        );
+        let acceleration = if self.cbf_enabled && barrier.acceleration.iter().all(|a| a.is_finite())
+        {
+            heading.inverse() * barrier.acceleration
+        } else {
+            nominal
+        };
+        let reference = *self.planner.step(
+            &PlannerInput {
+                acceleration,
+                yaw_rate_command: command.yaw_rate,
+                estimated_velocity: estimate.com_velocity.xy(),
+            },
+            dt,
+        );
+        ComplianceOutput { reference, admittance_acceleration: admittance, overloaded, barrier }
+    }
+}

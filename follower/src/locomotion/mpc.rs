@@ -368,6 +368,22 @@ impl MpcProblem {
     }
 }
 
+/// Where ConvexMPC's solves happen, as the gait stage sees it: it posts the problem every MPC
+/// period and takes up a plan when one is due. In lock-step the solve happens inside the post
+/// and its plan waits for its simulated delay; on a thread the post never waits and the plan
+/// comes when it comes ([`crate::mpc_worker`] has both).
+pub trait MpcRunner: Send {
+    /// Hands over the problem `input`, its state taken at `time_s` (seconds since start).
+    fn post(&mut self, input: &MpcInput, time_s: f64);
+    /// Swaps the newest plan due at `time_s` into `plan`, returning the time its state was
+    /// taken; `None` keeps the plan in use.
+    fn take(&mut self, time_s: f64, plan: &mut MpcPlan) -> Option<f64>;
+    /// Solves that failed (the last good plan stayed).
+    fn failures(&self) -> u64;
+    /// Problems that found the solver busy and were dropped (the next one follows).
+    fn dropped_posts(&self) -> u64;
+}
+
 /// The solution: forces and predicted states over the horizon.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MpcPlan {

@@ -53,7 +53,7 @@ use clarabel::solver::{
     DataUpdateError, DefaultSettings, DefaultSolver, IPSolver, SolverError, SolverStatus,
     SupportedConeT,
 };
-use nalgebra::{Matrix6, SMatrix, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Rotation3, SMatrix, Vector3, Vector6};
 use tandem_shared::robot::LEG_COUNT;
 
 /// J_abᵀ: foot forces (12, in G) to the base wrench (force; moment about the trunk origin, in B).
@@ -72,6 +72,93 @@ pub fn wrench_map(jacobian: &OperationalJacobian) -> WrenchMap {
         map.fixed_view_mut::<3, 3>(3, 3 * i).copy_from(&(jacobian.points[i].cross_matrix() * rt));
     }
     map
+}
+
+/// The gains of the feedback wrench τ_b, per axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FeedbackGains {
+    /// COM position gains (x, y, z in G) [1/s²].
+    pub kp_linear: Vector3<f64>,
+    /// COM velocity gains (x, y, z in G) [1/s].
+    pub kd_linear: Vector3<f64>,
+    /// Attitude gains (roll, pitch, yaw in B) [1/s²].
+    pub kp_angular: Vector3<f64>,
+    /// Angular velocity gains (in B) [1/s].
+    pub kd_angular: Vector3<f64>,
+}
+
+/// The measured base as the feedback wrench sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FeedbackState {
+    /// R, B to G.
+    pub rotation: Matrix3<f64>,
+    /// Angular velocity in B [rad/s].
+    pub angular_velocity_base: Vector3<f64>,
+    /// The centre of mass in G [m].
+    pub com: Vector3<f64>,
+    /// Its velocity in G [m/s].
+    pub com_velocity: Vector3<f64>,
+    /// The centre of mass in B [m].
+    pub com_in_base: Vector3<f64>,
+}
+
+/// Where the feedback wrench steers the base.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FeedbackTarget {
+    /// COM position (G) [m].
+    pub com: Vector3<f64>,
+    /// COM velocity (G) [m/s].
+    pub com_velocity: Vector3<f64>,
+    /// COM acceleration, fed forward (G) [m/s²].
+    pub com_acceleration: Vector3<f64>,
+    /// Heading (roll and pitch are held at zero) [rad].
+    pub yaw: f64,
+    /// Yaw rate [rad/s].
+    pub yaw_rate: f64,
+}
+
+/// The desired feedback wrench τ_b on the base of Eq. `didc_optimization`: a PD law on the
+/// COM, with the target's acceleration and gravity fed forward, scaled by the mass, and a PD
+/// law on the attitude (the rotation vector from R to the target heading) scaled by the
+/// trunk's inertia. The paper names τ_b without its law; this is the usual task-space PD of
+/// the MIT Cheetah's balance controller. Returned in the QP's frame: force in B, moment about
+/// the trunk origin in B (the COM's moment plus c_B × f).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FeedbackLaw {
+    /// The gains.
+    pub gains: FeedbackGains,
+    /// The robot's mass [kg].
+    pub mass_kg: f64,
+    /// The trunk's rotational inertia about its COM, in B [kg m²].
+    pub inertia: Matrix3<f64>,
+    /// ‖g‖ [m/s²].
+    pub gravity: f64,
+}
+
+impl FeedbackLaw {
+    /// τ_b for the base at `state` steered to `target`.
+    pub fn wrench(&self, state: &FeedbackState, target: &FeedbackTarget) -> Vector6<f64> {
+        let k = &self.gains;
+        let r = state.rotation;
+        let force_g = (k.kp_linear.component_mul(&(target.com - state.com))
+            + k.kd_linear.component_mul(&(target.com_velocity - state.com_velocity))
+            + target.com_acceleration
+            + Vector3::new(0.0, 0.0, self.gravity))
+            * self.mass_kg;
+        let desired = Rotation3::from_axis_angle(&Vector3::z_axis(), target.yaw);
+        let attitude_error =
+            (desired * Rotation3::from_matrix_unchecked(r).inverse()).scaled_axis();
+        let omega_target = Vector3::new(0.0, 0.0, target.yaw_rate);
+        let moment_b = self.inertia
+            * (k.kp_angular.component_mul(&(r.transpose() * attitude_error))
+                + k.kd_angular
+                    .component_mul(&(r.transpose() * omega_target - state.angular_velocity_base)));
+        let force_b = r.transpose() * force_g;
+        let mut wrench = Vector6::zeros();
+        wrench.fixed_rows_mut::<3>(0).copy_from(&force_b);
+        wrench.fixed_rows_mut::<3>(3).copy_from(&(moment_b + state.com_in_base.cross(&force_b)));
+        wrench
+    }
 }
 
 /// One stance foot's feasible set, the truncated friction cone
@@ -642,4 +729,71 @@ fn constraints(problem: &ReactiveQp) -> (CscMatrix<f64>, Vec<f64>, Vec<Supported
     }
     let a = CscMatrix::new_from_triplets(b.len(), FORCES, rows, cols, values);
     (a, b, cones)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn law() -> FeedbackLaw {
+        FeedbackLaw {
+            gains: FeedbackGains {
+                kp_linear: Vector3::new(30.0, 40.0, 50.0),
+                kd_linear: Vector3::new(5.0, 6.0, 7.0),
+                kp_angular: Vector3::new(80.0, 90.0, 100.0),
+                kd_angular: Vector3::new(8.0, 9.0, 10.0),
+            },
+            mass_kg: 15.0,
+            inertia: Matrix3::from_diagonal(&Vector3::new(0.1, 0.3, 0.35)),
+            gravity: 9.81,
+        }
+    }
+
+    fn state(yaw: f64) -> FeedbackState {
+        FeedbackState {
+            rotation: *Rotation3::from_axis_angle(&Vector3::z_axis(), yaw).matrix(),
+            angular_velocity_base: Vector3::zeros(),
+            com: Vector3::new(1.0, 2.0, 0.3),
+            com_velocity: Vector3::zeros(),
+            com_in_base: Vector3::new(0.02, 0.0, -0.01),
+        }
+    }
+
+    fn target_of(state: &FeedbackState, yaw: f64) -> FeedbackTarget {
+        FeedbackTarget {
+            com: state.com,
+            com_velocity: state.com_velocity,
+            com_acceleration: Vector3::zeros(),
+            yaw,
+            yaw_rate: 0.0,
+        }
+    }
+
+    #[test]
+    fn on_target_the_wrench_carries_the_weight_alone() {
+        let (law, yaw) = (law(), 0.7);
+        let state = state(yaw);
+        let wrench = law.wrench(&state, &target_of(&state, yaw));
+        let weight_b = state.rotation.transpose() * Vector3::new(0.0, 0.0, 15.0 * 9.81);
+        assert!((wrench.fixed_rows::<3>(0) - weight_b).norm() < 1e-12, "{wrench}");
+        let moment = state.com_in_base.cross(&weight_b);
+        assert!((wrench.fixed_rows::<3>(3) - moment).norm() < 1e-12, "the weight's moment");
+    }
+
+    #[test]
+    fn each_error_pulls_back_with_its_gain() {
+        let law = law();
+        let state = state(0.0);
+        let on_target = law.wrench(&state, &target_of(&state, 0.0));
+        let mut target = target_of(&state, 0.0);
+        target.com.y += 0.01;
+        target.com_velocity.x += 0.1;
+        let change = law.wrench(&state, &target) - on_target;
+        let expected = Vector3::new(5.0 * 0.1, 40.0 * 0.01, 0.0) * 15.0;
+        assert!((change.fixed_rows::<3>(0) - expected).norm() < 1e-12, "{change}");
+        // A small heading error: a moment about z of I_zz k_p,yaw Δψ (and no other axis).
+        let turned = law.wrench(&state, &target_of(&state, 0.01)) - on_target;
+        assert!((turned[5] - 0.35 * 100.0 * 0.01).abs() < 1e-9, "{turned}");
+        assert!(turned[3].abs() < 1e-12 && turned[4].abs() < 1e-12, "{turned}");
+    }
 }

@@ -31,9 +31,9 @@
 //!   arrives as a decoded `Vec` from Zenoh's thread. Neither waits.
 
 use crate::config::FollowerConfig;
-use crate::controller::{Follower, FollowerError, FollowerStatus};
+use crate::controller::{Follower, FollowerError, TickReport};
 use crate::model::RobotModel;
-use crate::port::{Controller, LeaderInput, Sensors, Telemetry};
+use crate::port::{Controller, LeaderInput, Sensors, Telemetry, TickCounters};
 use crate::process::robot_port::{
     MAX_SENSOR_LEAP_S, RobotClient, imu, joint_command_message, joint_state, vector3,
 };
@@ -93,10 +93,9 @@ pub struct RuntimeOptions {
 /// What a run did, for the exit message.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RunReport {
-    /// Control ticks run.
-    pub ticks: u64,
-    /// Ticks that ended in the damping fallback.
-    pub fallbacks: u64,
+    /// The controller's counters (ticks, fallbacks, MPC and QP failures, overloads), summed
+    /// over every controller of the run (one more after each robot clock reset).
+    pub counters: TickCounters,
     /// The leader link's counters.
     pub link: LinkCounts,
     /// Payloads that did not decode.
@@ -242,7 +241,9 @@ struct Snapshot {
     time_s: f64,
     mode: u8,
     leader_alive: bool,
-    status: FollowerStatus,
+    status: TickReport,
+    /// The counters of every controller of the run so far.
+    counters: TickCounters,
     telemetry: Telemetry,
     stance_fraction: f64,
     link: LinkCounts,
@@ -399,7 +400,13 @@ impl TelemetrySink {
             commands_out_of_order: s.link.commands_out_of_order,
             commands_rejected: self.rejected_count,
             messages_malformed: s.malformed,
-            ticks: s.status.ticks,
+            ticks: s.counters.ticks,
+            fallbacks: s.counters.fallbacks,
+            mpc_solves: s.counters.mpc_solves,
+            mpc_failures: s.counters.mpc_failures,
+            mpc_posts_dropped: s.counters.mpc_posts_dropped,
+            qp_unconverged: s.counters.qp_unconverged,
+            overloads: s.counters.overloads,
             ticks_over_budget: s.ticks_over_budget,
             tick_mean_s: s.tick_mean_s,
             tick_max_s: s.tick_max_s,
@@ -553,9 +560,7 @@ pub fn run(
         Ok(outcome) => outcome,
         Err(panic) => std::panic::resume_unwind(panic),
     };
-    let status = follower.status();
-    report.ticks += status.ticks;
-    report.fallbacks += status.fallbacks;
+    report.counters = report.counters.plus(&follower.report().counters);
     report.link = leader.health().0;
     report.malformed = node.malformed();
     report.answers_repeated = robot.answers_repeated();
@@ -605,9 +610,7 @@ fn control_loop(
             // one is void: the leader link's, and the controller's (its gait and plans, its filters,
             // the CBF's last cloud). The controller starts afresh, as at start-up: its counts
             // go on in the report.
-            let status = follower.status();
-            (report.ticks, report.fallbacks) =
-                (report.ticks + status.ticks, report.fallbacks + status.fallbacks);
+            report.counters = report.counters.plus(&follower.report().counters);
             *follower = Follower::new(config.clone(), model)?;
             leader.clock_reset(now);
             report.robot_clock_resets += 1;
@@ -623,14 +626,14 @@ fn control_loop(
             report.clouds += 1;
         }
         let (input, alive) = leader.input(now);
-        let fallbacks_before = follower.status().fallbacks;
+        let fallbacks_before = follower.report().counters.fallbacks;
         let began = Instant::now();
         follower.tick(&sensors, &input, &mut command);
         let took_s = began.elapsed().as_secs_f64();
         robot.send(now, &command)?;
         if options.record.is_some()
             && options.record_every > 0
-            && follower.status().ticks.is_multiple_of(options.record_every)
+            && follower.report().counters.ticks.is_multiple_of(options.record_every)
         {
             let tick = TickSample { time_s: now, sensors, command };
             if queues.ticks.try_send(tick).is_err() {
@@ -641,10 +644,10 @@ fn control_loop(
         tick_max_s = tick_max_s.max(took_s);
         ticks_in_window += 1;
         over_budget += u64::from(took_s > period_s);
-        let status = *follower.status();
-        if status.ticks.is_multiple_of(telemetry_every) {
+        let status = *follower.report();
+        if status.counters.ticks.is_multiple_of(telemetry_every) {
             let (link, latency_s, loss) = leader.health();
-            let mode = if status.fallbacks > fallbacks_before {
+            let mode = if status.counters.fallbacks > fallbacks_before {
                 tandem_msgs::FollowerStatus::MODE_DAMPING
             } else if status.overloaded {
                 tandem_msgs::FollowerStatus::MODE_STOPPING
@@ -658,6 +661,7 @@ fn control_loop(
                 mode,
                 leader_alive: alive,
                 status,
+                counters: report.counters.plus(&status.counters),
                 telemetry: follower.telemetry_now(),
                 stance_fraction: config.gait.stance_fraction,
                 link,

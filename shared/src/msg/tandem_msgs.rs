@@ -267,6 +267,18 @@ pub struct FollowerStatus {
     pub sensors_refused: u64,
     /// LiDAR clouds dropped unused: more than one arrived within a tick (the newest is kept).
     pub clouds_dropped: u64,
+    /// Ticks that ended in the damping fallback (a bad reading, a fall, no answer).
+    pub fallbacks: u64,
+    /// ConvexMPC problems made.
+    pub mpc_solves: u64,
+    /// ConvexMPC solves that failed (the last good plan stayed).
+    pub mpc_failures: u64,
+    /// ConvexMPC problems dropped because the MPC thread was taking the last one.
+    pub mpc_posts_dropped: u64,
+    /// Reactive QP solves that did not converge within the iteration cap.
+    pub qp_unconverged: u64,
+    /// Controlled stops entered (a force beyond what the feet can resist).
+    pub overloads: u64,
 }
 
 impl FollowerStatus {
@@ -332,6 +344,14 @@ uint64 robot_clock_resets
 uint64 sensors_refused
 # LiDAR clouds dropped unused: more than one arrived within a tick (the newest is kept).
 uint64 clouds_dropped
+# The controller's counters: ticks that ended in damping; ConvexMPC problems made, failed and
+# dropped (the MPC thread busy); reactive QP solves not converged; controlled stops entered.
+uint64 fallbacks
+uint64 mpc_solves
+uint64 mpc_failures
+uint64 mpc_posts_dropped
+uint64 qp_unconverged
+uint64 overloads
 ";
     const FIELD_TYPES: &'static [Definition] = &[Definition::of::<Header>()];
 
@@ -365,6 +385,12 @@ uint64 clouds_dropped
             self.robot_clock_resets,
             self.sensors_refused,
             self.clouds_dropped,
+            self.fallbacks,
+            self.mpc_solves,
+            self.mpc_failures,
+            self.mpc_posts_dropped,
+            self.qp_unconverged,
+            self.overloads,
         ] {
             w.write(count);
         }
@@ -396,6 +422,12 @@ uint64 clouds_dropped
             robot_clock_resets: r.read()?,
             sensors_refused: r.read()?,
             clouds_dropped: r.read()?,
+            fallbacks: r.read()?,
+            mpc_solves: r.read()?,
+            mpc_failures: r.read()?,
+            mpc_posts_dropped: r.read()?,
+            qp_unconverged: r.read()?,
+            overloads: r.read()?,
         })
     }
 }

@@ -205,6 +205,12 @@ pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
             robot_clock_resets: 13,
             sensors_refused: 14,
             clouds_dropped: 15,
+            fallbacks: 17,
+            mpc_solves: 18,
+            mpc_failures: 19,
+            mpc_posts_dropped: 20,
+            qp_unconverged: 21,
+            overloads: 22,
         },
     );
     visitor.visit(
