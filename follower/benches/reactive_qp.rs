@@ -18,6 +18,11 @@ use tandem_follower::locomotion::reactive_qp::{
 use tandem_follower::model::kinematics::{FootPoint, OperationalJacobian};
 use tandem_follower::{Configuration, Quadruped, Vector12};
 
+/// GPGD as the follower's default configuration sets it up.
+fn configured() -> GpgdSettings {
+    GpgdSettings::new(&tandem_follower::config::FollowerConfig::default().qp)
+}
+
 /// A Go2 on bent legs, slightly rolled and pitched, asked for its weight plus a feedback wrench;
 /// F_mpc shares the weight between the stance feet with a little tangential force.
 fn problem(stance: [bool; 4]) -> ReactiveQp {
@@ -50,15 +55,11 @@ fn fast_clarabel() -> ClarabelReference {
 }
 
 fn report(name: &str, problem: &ReactiveQp) {
-    let exact = Gpgd::new(GpgdSettings {
-        max_iterations: 1_000_000,
-        tolerance: 1e-14,
-        ..GpgdSettings::default()
-    })
-    .solve(problem);
-    let gpgd = Gpgd::new(GpgdSettings::default()).solve(problem);
-    let tight =
-        Gpgd::new(GpgdSettings { tolerance: 1e-8, ..GpgdSettings::default() }).solve(problem);
+    let exact =
+        Gpgd::new(GpgdSettings { max_iterations: 1_000_000, tolerance: 1e-14, ..configured() })
+            .solve(problem);
+    let gpgd = Gpgd::new(configured()).solve(problem);
+    let tight = Gpgd::new(GpgdSettings { tolerance: 1e-8, ..configured() }).solve(problem);
     let clarabel = fast_clarabel().solve(problem).expect("clarabel runs");
     println!(
         "{name}: L bound {:.3}; GPGD {:?} in {} iterations, |F - F*| {:.2e} N, r {:.2e}; \
@@ -83,15 +84,15 @@ fn reactive_qp(c: &mut Criterion) {
     for (name, stance) in [("standing", [true; 4]), ("trotting", [true, false, false, true])] {
         let problem = problem(stance);
         report(name, &problem);
-        let mut gpgd = Gpgd::new(GpgdSettings::default());
+        let mut gpgd = Gpgd::new(configured());
         c.bench_function(&format!("reactive QP {name}: GPGD"), |b| {
             b.iter(|| gpgd.solve(black_box(&problem)))
         });
-        let mut setup = Gpgd::new(GpgdSettings { max_iterations: 1, ..GpgdSettings::default() });
+        let mut setup = Gpgd::new(GpgdSettings { max_iterations: 1, ..configured() });
         c.bench_function(&format!("reactive QP {name}: GPGD setup and one step"), |b| {
             b.iter(|| setup.solve(black_box(&problem)))
         });
-        let mut tight = Gpgd::new(GpgdSettings { tolerance: 1e-8, ..GpgdSettings::default() });
+        let mut tight = Gpgd::new(GpgdSettings { tolerance: 1e-8, ..configured() });
         c.bench_function(&format!("reactive QP {name}: GPGD (tolerance 1e-8)"), |b| {
             b.iter(|| tight.solve(black_box(&problem)))
         });

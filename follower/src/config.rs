@@ -8,6 +8,7 @@
 
 use crate::estimation::contact::ContactParams;
 use crate::estimation::estimator::EstimatorParams;
+use crate::locomotion::gait::GaitMode;
 use crate::locomotion::taps::TapsParams;
 use serde::{Deserialize, Serialize};
 
@@ -73,8 +74,8 @@ pub struct FilterConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GaitConfig {
-    /// `"trot"` or `"stand"`: the gait once started.
-    pub mode: String,
+    /// The gait once started (`"trot"` or `"stand"`).
+    pub mode: GaitMode,
     /// Seconds of standing before the gait starts.
     pub start_after_s: f64,
     /// Gait period t_g [s].
@@ -123,6 +124,15 @@ pub struct PlannerConfig {
     pub max_yaw_rate_radps: f64,
 }
 
+/// The ground under the feet, as the controller assumes it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroundConfig {
+    /// Friction coefficient μ between the feet and the ground: the reactive QP's exact cones,
+    /// |F|max = μ N of the admittance law and (less `mpc.friction_margin`) the MPC's pyramid.
+    pub friction: f64,
+}
+
 /// ConvexMPC (paper Eq. mpc_optimization).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -143,10 +153,19 @@ pub struct MpcConfig {
     pub state_weights: [f64; 12],
     /// R on f − f_ref (x, y, z).
     pub force_weights: [f64; 3],
-    /// Friction coefficient of the pyramid (keep it below the ground's).
-    pub friction: f64,
+    /// The pyramid's μ is `ground.friction` less this: a pyramid's corners reach √2 beyond the
+    /// μ of its sides, so a margin keeps the plan inside the ground's cone (docs/decisions.md,
+    /// Friction margins).
+    pub friction_margin: f64,
     /// Largest normal force of a stance foot [N].
     pub max_normal_force_n: f64,
+}
+
+impl MpcConfig {
+    /// The μ of the MPC's friction pyramid.
+    pub fn pyramid_friction(&self, ground: &GroundConfig) -> f64 {
+        ground.friction - self.friction_margin
+    }
 }
 
 /// The reactive whole-body QP (paper Eq. didc_optimization) and its base feedback wrench.
@@ -167,8 +186,6 @@ pub struct QpConfig {
     pub kp_angular: [f64; 3],
     /// Angular velocity gains [1/s].
     pub kd_angular: [f64; 3],
-    /// Friction coefficient of the exact cones.
-    pub friction: f64,
     /// Largest normal force of a stance foot [N].
     pub max_normal_force_n: f64,
     /// GPGD iteration cap.
@@ -209,8 +226,6 @@ pub struct WrenchConfig {
 pub struct AdmittanceConfig {
     /// Move with the estimated external force.
     pub enabled: bool,
-    /// μ in |F|max = μ N.
-    pub friction: f64,
     /// Forces below this are ignored [N].
     pub dead_band_n: f64,
     /// Floor of |F|max [N].
@@ -274,6 +289,8 @@ pub struct LinkConfig {
 pub struct FollowerConfig {
     /// The control loop.
     pub control: ControlConfig,
+    /// The ground.
+    pub ground: GroundConfig,
     /// Joint signal filters.
     pub filters: FilterConfig,
     /// State estimator.
@@ -317,6 +334,7 @@ impl Default for FollowerConfig {
                 command_timeout_s: 0.3,
                 fallback_damping: 2.0,
             },
+            ground: GroundConfig { friction: 0.4 },
             filters: FilterConfig {
                 joint_position_hz: 0.0,
                 joint_velocity_hz: 0.0,
@@ -326,7 +344,7 @@ impl Default for FollowerConfig {
             // A foot within 2 cm of the ground is likely down (the detector's own default is 0).
             contact: ContactParams { height_mean_m: 0.02, ..ContactParams::default() },
             gait: GaitConfig {
-                mode: "trot".into(),
+                mode: GaitMode::Trot,
                 start_after_s: 0.5,
                 period_s: 0.3,
                 stance_fraction: 0.5,
@@ -350,7 +368,7 @@ impl Default for FollowerConfig {
                 dump_failures_to: String::new(),
                 state_weights: [20.0, 20.0, 50.0, 1.0, 1.0, 10.0, 2.0, 2.0, 0.1, 0.05, 0.05, 0.3],
                 force_weights: [4e-5; 3],
-                friction: 0.4,
+                friction_margin: 0.0,
                 max_normal_force_n: 150.0,
             },
             qp: QpConfig {
@@ -361,7 +379,6 @@ impl Default for FollowerConfig {
                 kd_linear: [10.0, 10.0, 20.0],
                 kp_angular: [3000.0, 3000.0, 200.0],
                 kd_angular: [150.0, 150.0, 30.0],
-                friction: 0.4,
                 max_normal_force_n: 150.0,
                 max_iterations: 200,
                 tolerance: 1e-6,
@@ -375,7 +392,6 @@ impl Default for FollowerConfig {
             wrench: WrenchConfig { inertial_terms: true, cutoff_hz: 3.0, tare: true },
             admittance: AdmittanceConfig {
                 enabled: true,
-                friction: 0.4,
                 dead_band_n: 3.0,
                 min_max_force_n: 10.0,
                 overload_after_s: 0.3,
@@ -526,7 +542,6 @@ impl FollowerConfig {
             "expected in [0, 1]",
         )?;
         let g = &self.gait;
-        check(matches!(g.mode.as_str(), "trot" | "stand"), "gait.mode", "expected trot or stand")?;
         check(non_negative(g.start_after_s), "gait.start_after_s", "expected ≥ 0")?;
         check((0.1..=2.0).contains(&g.period_s), "gait.period_s", "expected 0.1-2 s")?;
         check(
@@ -576,7 +591,12 @@ impl FollowerConfig {
             "expected ≥ 0",
         )?;
         check(m.force_weights.iter().all(|&w| positive(w)), "mpc.force_weights", "expected > 0")?;
-        check(positive(m.friction), "mpc.friction", "expected > 0")?;
+        check(positive(self.ground.friction), "ground.friction", "expected > 0")?;
+        check(
+            non_negative(m.friction_margin) && positive(m.pyramid_friction(&self.ground)),
+            "mpc.friction_margin",
+            "expected ≥ 0 and below ground.friction",
+        )?;
         check(positive(m.max_normal_force_n), "mpc.max_normal_force_n", "expected > 0")?;
         let q = &self.qp;
         check(
@@ -599,7 +619,6 @@ impl FollowerConfig {
         ] {
             check(v.iter().all(|&x| non_negative(x)), key, "expected ≥ 0")?;
         }
-        check(positive(q.friction), "qp.friction", "expected > 0")?;
         check(positive(q.max_normal_force_n), "qp.max_normal_force_n", "expected > 0")?;
         check(q.max_iterations > 0, "qp.max_iterations", "expected > 0")?;
         check(positive(q.tolerance), "qp.tolerance", "expected > 0")?;
@@ -627,7 +646,6 @@ impl FollowerConfig {
             "expected 0 (off) or a cutoff below half the control rate",
         )?;
         let a = &self.admittance;
-        check(positive(a.friction), "admittance.friction", "expected > 0")?;
         check(non_negative(a.dead_band_n), "admittance.dead_band_n", "expected ≥ 0")?;
         check(positive(a.min_max_force_n), "admittance.min_max_force_n", "expected > 0")?;
         check(positive(a.overload_after_s), "admittance.overload_after_s", "expected > 0")?;
@@ -748,7 +766,13 @@ mod tests {
         let c = FollowerConfig::layered(&[("--set", layer)]).unwrap();
         assert_eq!(c.gait.period_s, 0.4);
         let layer = FollowerConfig::parse_override("gait.mode=stand").unwrap();
-        assert_eq!(FollowerConfig::layered(&[("--set", layer)]).unwrap().gait.mode, "stand");
+        assert_eq!(
+            FollowerConfig::layered(&[("--set", layer)]).unwrap().gait.mode,
+            GaitMode::Stand
+        );
+        let walk = FollowerConfig::parse_override("gait.mode=walk").unwrap();
+        let error = FollowerConfig::layered(&[("--set", walk)]).unwrap_err().to_string();
+        assert!(error.contains("walk") && error.contains("trot"), "{error}");
 
         let unknown = FollowerConfig::parse_override("gait.perod_s=0.4").unwrap();
         let err = FollowerConfig::layered(&[("--set", unknown)]).unwrap_err().to_string();

@@ -223,14 +223,7 @@ impl Follower {
                 .map(|(_, s)| Isometry3::from_parts(s.position.into(), s.orientation))
                 .unwrap_or_else(Isometry3::identity)
         };
-        let m = &config.mpc;
-        let mut settings = MpcSettings::for_robot(&quadruped);
-        settings.horizon = m.horizon;
-        settings.dt = m.dt_s;
-        settings.state_weights = m.state_weights;
-        settings.force_weights = m.force_weights;
-        settings.friction = m.friction;
-        settings.max_normal_force = m.max_normal_force_n;
+        let settings = MpcSettings::new(&config, &quadruped);
         let gait = GaitPlanning::new(&config, &quadruped);
         Ok(Self {
             dt: 1.0 / config.control.rate_hz,
@@ -238,7 +231,7 @@ impl Follower {
             compliance: Compliance::new(&config, site("lidar"))?,
             report: TickReport::new(*gait.taps()),
             gait,
-            mpc: crate::mpc_worker::runner(settings.clone(), m)?,
+            mpc: crate::mpc_worker::runner(settings.clone(), &config.mpc)?,
             whole_body: WholeBody::new(&config, &settings),
             start_s: None,
             model: quadruped,

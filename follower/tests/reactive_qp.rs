@@ -17,9 +17,14 @@ use tandem_follower::{Configuration, Quadruped, Vector12, Vector18};
 mod counting_allocator;
 use counting_allocator::allocations_in;
 
+/// GPGD as the follower's default configuration sets it up.
+fn configured() -> GpgdSettings {
+    GpgdSettings::new(&tandem_follower::config::FollowerConfig::default().qp)
+}
+
 /// GPGD run to (near) machine precision, for comparisons.
 fn tight() -> GpgdSettings {
-    GpgdSettings { max_iterations: 1_000_000, tolerance: 1e-13, ..GpgdSettings::default() }
+    GpgdSettings { max_iterations: 1_000_000, tolerance: 1e-13, ..configured() }
 }
 
 fn reference() -> ClarabelReference {
@@ -216,7 +221,7 @@ proptest! {
         cap in 1usize..50,
         accelerated in any::<bool>(),
     ) {
-        let settings = GpgdSettings { max_iterations: cap, accelerated, ..GpgdSettings::default() };
+        let settings = GpgdSettings { max_iterations: cap, accelerated, ..configured() };
         let solution = Gpgd::new(settings).solve(&problem);
         prop_assert!(solution.iterations <= cap);
         for i in 0..4 {
@@ -272,7 +277,7 @@ proptest! {
             weights: QpWeights::diagonal([0.0; 6], 0.0, 1.0),
             ..problem
         };
-        let solution = Gpgd::new(GpgdSettings::default()).solve(&problem);
+        let solution = Gpgd::new(configured()).solve(&problem);
         prop_assert_eq!(solution.status, GpgdStatus::Converged);
         prop_assert_eq!(solution.iterations, 1);
         prop_assert_eq!(solution.forces, mpc_forces);
@@ -408,8 +413,7 @@ fn invalid_problems_are_reported_not_solved() {
     frictionless.cone.friction = 0.0;
     let mut unbounded = good;
     unbounded.cone.max_normal_force = f64::INFINITY;
-    let mut solver =
-        Gpgd::new(GpgdSettings { warm_start: WarmStart::Previous, ..GpgdSettings::default() });
+    let mut solver = Gpgd::new(GpgdSettings { warm_start: WarmStart::Previous, ..configured() });
     assert!(solver.solve(&good).converged());
     for (problem, error) in [
         (nan, QpError::NonFinite { field: "desired_wrench" }),
@@ -424,7 +428,7 @@ fn invalid_problems_are_reported_not_solved() {
     // Weights that are plainly not positive semidefinite (a negative diagonal in H): reported.
     let mut indefinite = good;
     indefinite.weights = QpWeights::diagonal([1.0; 6], -10.0, 0.0);
-    let solution = Gpgd::new(GpgdSettings::default()).solve(&indefinite);
+    let solution = Gpgd::new(configured()).solve(&indefinite);
     assert_eq!(solution.status, GpgdStatus::NotConvex);
     assert_eq!(solution.forces, Vector12::zeros());
 }
@@ -441,8 +445,7 @@ fn a_gpgd_solve_does_not_allocate() {
         cone: FrictionCone { friction: 0.6, max_normal_force: 150.0 },
         stance: [true, false, false, true],
     };
-    let mut solver =
-        Gpgd::new(GpgdSettings { warm_start: WarmStart::Previous, ..GpgdSettings::default() });
+    let mut solver = Gpgd::new(GpgdSettings { warm_start: WarmStart::Previous, ..configured() });
     // The counter itself works: a Vec allocates.
     assert!(allocations_in(|| drop(std::hint::black_box(vec![1u8; 16]))) > 0);
     let count = allocations_in(|| {

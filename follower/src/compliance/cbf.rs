@@ -135,29 +135,6 @@ pub struct CbfParams {
     pub stale_after_s: f64,
 }
 
-impl Default for CbfParams {
-    /// The paper's CBF experiment (α = 500, T_h = 0.5 s, δ_CBF = 0.3 m) with a_max = 1 m/s²,
-    /// a crop 0.1-2 m ahead, ±0.6 m wide, −0.25-0.5 m high, the Go2's trunk and a 8 cm rod.
-    fn default() -> Self {
-        Self {
-            alpha: 500.0,
-            horizon_s: 0.5,
-            margin_m: 0.3,
-            max_acceleration: 1.0,
-            crop: CropBox {
-                x_min_m: 0.1,
-                x_max_m: 2.0,
-                half_width_m: 0.6,
-                z_min_m: -0.25,
-                z_max_m: 0.5,
-            },
-            trunk_half_extents_m: Vector3::new(0.25, 0.12, 0.1),
-            rod_radius_m: 0.08,
-            stale_after_s: 0.5,
-        }
-    }
-}
-
 impl CbfParams {
     /// Rejects parameters the barrier is meaningless with, naming the field.
     pub fn validate(&self) -> Result<(), String> {
@@ -552,10 +529,15 @@ mod tests {
     use nalgebra::{Quaternion, Translation3, UnitQuaternion};
     use proptest::prelude::*;
 
+    /// The follower's configured CBF (the file's figures) with a_max = 1 m/s².
+    fn params() -> CbfParams {
+        crate::config::FollowerConfig::default().cbf_params(1.0)
+    }
+
     const NONE: Option<Segment> = None;
 
     fn cbf() -> Cbf {
-        Cbf::new(CbfParams::default()).expect("the defaults are valid")
+        Cbf::new(params()).expect("the defaults are valid")
     }
 
     /// B's pose in the world: standing at (x, y), 0.3 m high, heading `yaw`.
@@ -584,7 +566,7 @@ mod tests {
 
     #[test]
     fn the_barrier_matches_values_worked_by_hand() {
-        let p = CbfParams::default();
+        let p = params();
         // At rest exactly δ = 0.3 m away: H = 0.3 − 0.3 − 0 − 0 = 0, on the boundary.
         let b = Barrier::new(&p, 0.3, 0.0);
         assert_eq!((b.h, b.lf_h, b.lg_h, b.gamma), (0.0, 0.0, -0.5, 0.0));
@@ -619,7 +601,7 @@ mod tests {
 
     #[test]
     fn a_slow_follower_far_behind_is_left_alone() {
-        let mut params = CbfParams::default();
+        let mut params = params();
         params.crop.x_max_m = 6.0;
         let mut cbf = Cbf::new(params).unwrap();
         let base = pose(0.0, 0.0, 0.0);
@@ -741,7 +723,7 @@ mod tests {
         let (qx, qz) = (f64::from(q[0]), f64::from(q[2]));
         let in_base = Vector3::new(c * qx + s * qz + 0.28945, 0.25, -s * qx + c * qz - 0.046825);
         // Backwards and up in the LiDAR frame is ahead of the trunk, inside the crop.
-        assert!(CbfParams::default().crop.contains(&in_base), "{in_base}");
+        assert!(params().crop.contains(&in_base), "{in_base}");
         let base = pose(0.0, 0.0, 0.0);
         let mut cbf = cbf();
         let stats = cbf.observe(0.0, &[q], &lidar, &base, NONE).unwrap();
@@ -783,7 +765,7 @@ mod tests {
             let dir = Vector3::new(phi.sin() * theta.cos(), phi.sin() * theta.sin(), phi.cos());
             push(&mut cloud, rod.end + dir * (0.07 * (k % 7.0 + 1.0) / 7.0));
         }
-        let h = CbfParams::default().trunk_half_extents_m;
+        let h = params().trunk_half_extents_m;
         for i in 0..=10 {
             for j in 0..=6 {
                 for k in 0..=4 {
@@ -831,7 +813,7 @@ mod tests {
 
     #[test]
     fn the_coarse_mask_has_bit_i_set_exactly_for_point_i_inside() {
-        let coarse = CoarseCrop::new(&Isometry3::identity(), &CbfParams::default().crop);
+        let coarse = CoarseCrop::new(&Isometry3::identity(), &params().crop);
         let (inside, outside) = ([1.0f32, 0.0, 0.0], [-1.0f32, 0.0, 0.0]);
         for word in 0..8 {
             for pattern in 0u64..256 {
@@ -858,7 +840,7 @@ mod tests {
 
     #[test]
     fn validate_names_the_bad_field() {
-        assert_eq!(CbfParams::default().validate(), Ok(()));
+        assert_eq!(params().validate(), Ok(()));
         type Spoil = fn(&mut CbfParams);
         let cases: [(&str, Spoil); 11] = [
             ("alpha", |p| p.alpha = 0.0),
@@ -874,7 +856,7 @@ mod tests {
             ("stale_after_s", |p| p.stale_after_s = 0.0),
         ];
         for (field, spoil) in cases {
-            let mut p = CbfParams::default();
+            let mut p = params();
             spoil(&mut p);
             let err = p.validate().unwrap_err();
             assert!(err.starts_with(&format!("cbf.{field} ")), "{field}: {err}");
@@ -905,7 +887,7 @@ mod tests {
             velocity in vector(1.5),
             nominal in vector(3.0),
         ) {
-            let p = CbfParams::default();
+            let p = params();
             let cbf = seeing(&[point], &base, NONE);
             let out = cbf.filter(0.0, xy(&base), velocity, nominal);
             prop_assert!(out.obstacle && out.correction <= 0.0);
@@ -967,7 +949,7 @@ mod tests {
             let out = cbf.filter(0.0, position, velocity, nominal);
             prop_assume!(out.distance_m > 1e-6);
             prop_assert!((out.direction - o).norm() < 1e-9);
-            let p = CbfParams::default();
+            let p = params();
             let lg_h = -p.horizon_s + speed / p.max_acceleration;
             prop_assert!(lg_h >= 0.0 && out.correction <= 0.0);
             let along = out.acceleration.dot(&o);
@@ -988,7 +970,7 @@ mod tests {
             v in 0.0..2.0f64,
         ) {
             // Simulate the stop: T_h at speed v, then −a_max until at rest, in exact steps.
-            let p = CbfParams::default();
+            let p = params();
             let dt: f64 = 1e-4;
             let (mut travelled, mut speed, mut t) = (0.0, v, 0.0);
             while speed > 0.0 {
@@ -1008,7 +990,7 @@ mod tests {
             near_faces in prop::collection::vec((0usize..6, -0.02..0.02f64, (0.0..1.0f64, 0.0..1.0f64)), 1..200),
         ) {
             // Points within 2 cm of the crop's faces (in B), seen by the pitched Go2 LiDAR.
-            let p = CbfParams::default();
+            let p = params();
             let c = p.crop;
             let lidar = Isometry3::from_parts(
                 Translation3::new(0.28945, 0.0, -0.046825),
@@ -1043,7 +1025,7 @@ mod tests {
             yaw in -3.2..3.2f64,
             attached in any::<bool>(),
         ) {
-            let p = CbfParams::default();
+            let p = params();
             let base = pose(0.5, -0.5, yaw);
             let rod = attached.then(rod);
             let cbf = seeing(&cloud, &base, rod);

@@ -104,7 +104,7 @@ impl Compliance {
             admittance: AdmittanceLaw {
                 params: AdmittanceParams {
                     max_acceleration: Vector2::from(p.max_acceleration_mps2),
-                    friction: a.friction,
+                    friction: config.ground.friction,
                     dead_band_n: a.dead_band_n,
                     min_max_force_n: a.min_max_force_n,
                 },

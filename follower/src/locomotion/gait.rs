@@ -10,8 +10,9 @@
 
 use tandem_shared::robot::{LEG_COUNT, Leg};
 
-/// Gait patterns.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Gait patterns (`gait.mode` in the configuration: `"stand"` or `"trot"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum GaitMode {
     /// All four feet on the ground.
     Stand,

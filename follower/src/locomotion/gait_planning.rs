@@ -41,8 +41,8 @@ struct SwingState {
 /// The gait stage.
 pub struct GaitPlanning {
     scheduler: GaitScheduler,
-    walk: bool,
-    walk_after_s: f64,
+    mode: GaitMode,
+    start_after_s: f64,
     taps: Taps,
     reach_limited: bool,
     swings: [SwingState; LEG_COUNT],
@@ -66,8 +66,8 @@ impl GaitPlanning {
             Nominal { period_s: config.gait.period_s, height_m: config.control.body_height_m };
         Self {
             scheduler: GaitScheduler::new(config.gait.period_s, config.gait.stance_fraction),
-            walk: config.gait.mode == "trot",
-            walk_after_s: config.gait.start_after_s,
+            mode: config.gait.mode,
+            start_after_s: config.gait.start_after_s,
             taps: Taps::new(config.taps, nominal),
             reach_limited: false,
             swings: [SwingState { liftoff: None, target: Vector3::zeros() }; LEG_COUNT],
@@ -113,8 +113,8 @@ impl GaitPlanning {
     /// Advances the scheduler by `dt`, `elapsed_s` after the first tick: the configured gait
     /// starts once the compliance does.
     pub fn schedule(&mut self, elapsed_s: f64, dt: f64) -> GaitSchedule {
-        if self.walk && elapsed_s >= self.walk_after_s {
-            self.scheduler.request(GaitMode::Trot);
+        if self.mode != GaitMode::Stand && elapsed_s >= self.start_after_s {
+            self.scheduler.request(self.mode);
         }
         self.scheduler.step(dt);
         GaitSchedule {

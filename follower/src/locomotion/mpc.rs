@@ -70,6 +70,7 @@
 //! that [`MpcProblem::load`] reads back for replay.
 
 use crate::Quadruped;
+use crate::config::FollowerConfig;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
@@ -164,8 +165,9 @@ pub struct MpcSettings {
     /// Diagonal of R for each foot's (f_x, f_y, f_z) [1/N²] (default 4e-5 each, Cheetah's α,
     /// here on the deviation from the even share of the weight).
     pub force_weights: [f64; 3],
-    /// Friction coefficient μ of the pyramid (default 0.4: it must stay below the ground's; an
-    /// MPC with 0.5 fell on ground of 0.4, docs/decisions.md, Friction margins).
+    /// Friction coefficient μ of the pyramid (`ground.friction` less `mpc.friction_margin`: it
+    /// must stay below the ground's; an MPC with 0.5 fell on ground of 0.4, docs/decisions.md,
+    /// Friction margins).
     pub friction: f64,
     /// Least normal force of a stance foot F_z,min [N] (default 0: the row then goes, the pyramid
     /// implies f_z ≥ 0).
@@ -196,6 +198,13 @@ pub struct MpcSettings {
     pub accept_almost_solved: bool,
 }
 
+/// clarabel's tol_gap_abs, tol_gap_rel and tol_feas: forces within 0.05 N of a 1e-10 solution
+/// (docs/decisions.md, MPC solver settings).
+pub const SOLVER_TOLERANCE: f64 = 1e-7;
+
+/// clarabel's iteration limit (this QP takes 10-20).
+pub const SOLVER_MAX_ITERATIONS: u32 = 50;
+
 impl Default for MpcSettings {
     fn default() -> Self {
         Self::go2()
@@ -203,33 +212,36 @@ impl Default for MpcSettings {
 }
 
 impl MpcSettings {
-    /// The defaults for the Go2 ([`Quadruped::go2`]).
+    /// The follower's default configuration on the Go2 ([`Quadruped::go2`]).
     pub fn go2() -> Self {
-        Self::for_robot(&Quadruped::go2())
+        Self::new(&FollowerConfig::default(), &Quadruped::go2())
     }
 
-    /// The defaults with the mass, trunk inertia and gravity of `robot`: the total mass and the
-    /// trunk's rotational inertia about the trunk's own COM (from its spatial inertia about the
-    /// trunk origin, `Ī = I_c − m[c]×[c]×`, so `I_c = Ī + m[c]×[c]×`).
-    pub fn for_robot(robot: &Quadruped) -> Self {
+    /// The MPC `config` asks for (`mpc.*`; the pyramid's μ is `ground.friction` less
+    /// `mpc.friction_margin`) on `robot`: its total mass and the trunk's rotational inertia
+    /// about the trunk's own COM (from its spatial inertia about the trunk origin,
+    /// `Ī = I_c − m[c]×[c]×`, so `I_c = Ī + m[c]×[c]×`); the solver's own settings are
+    /// [`SOLVER_TOLERANCE`] and [`SOLVER_MAX_ITERATIONS`].
+    pub fn new(config: &FollowerConfig, robot: &Quadruped) -> Self {
+        let m = &config.mpc;
         let trunk = &robot.base_inertia;
         let com = trunk.com();
         let cx = com.cross_matrix();
         let inertia = trunk.rotational + cx * cx * trunk.mass;
         Self {
-            horizon: 10,
-            dt: 0.03,
-            state_weights: [20.0, 20.0, 50.0, 1.0, 1.0, 10.0, 2.0, 2.0, 0.1, 0.05, 0.05, 0.3],
-            force_weights: [4e-5; 3],
-            friction: 0.4,
+            horizon: m.horizon,
+            dt: m.dt_s,
+            state_weights: m.state_weights,
+            force_weights: m.force_weights,
+            friction: m.pyramid_friction(&config.ground),
             min_normal_force: 0.0,
-            max_normal_force: 150.0,
+            max_normal_force: m.max_normal_force_n,
             mass: robot.total_mass(),
             inertia: (inertia + inertia.transpose()) * 0.5,
             com_in_base: com,
             gravity: robot.gravity,
-            tolerance: 1e-7,
-            max_iterations: 50,
+            tolerance: SOLVER_TOLERANCE,
+            max_iterations: SOLVER_MAX_ITERATIONS,
             accept_almost_solved: true,
         }
     }

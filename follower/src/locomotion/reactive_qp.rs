@@ -47,6 +47,7 @@
 //! [`kkt_residual`] measures optimality independently of either solver.
 
 use crate::Vector12;
+use crate::config::QpConfig;
 use crate::model::kinematics::OperationalJacobian;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -437,11 +438,13 @@ pub struct GpgdSettings {
     pub warm_start: WarmStart,
 }
 
-impl Default for GpgdSettings {
-    fn default() -> Self {
+impl GpgdSettings {
+    /// The paper's solver as `qp.*` configures it: FISTA with adaptive restart, warm-started at
+    /// the MPC's forces, `qp.max_iterations` and `qp.tolerance`.
+    pub fn new(config: &QpConfig) -> Self {
         Self {
-            max_iterations: 1000,
-            tolerance: 1e-6,
+            max_iterations: config.max_iterations,
+            tolerance: config.tolerance,
             accelerated: true,
             warm_start: WarmStart::Mpc,
         }
@@ -487,7 +490,7 @@ impl GpgdSolution {
 
 /// The paper's GPGD solver for the reactive QP (module documentation). Fixed-size, allocation
 /// free; it keeps only the last solution for warm starts.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gpgd {
     /// Its settings.
     pub settings: GpgdSettings,

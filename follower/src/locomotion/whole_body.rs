@@ -46,13 +46,12 @@ impl WholeBody {
                 inertia: mpc.inertia,
                 gravity: mpc.gravity,
             },
-            qp: Gpgd::new(GpgdSettings {
-                max_iterations: q.max_iterations,
-                tolerance: q.tolerance,
-                ..GpgdSettings::default()
-            }),
+            qp: Gpgd::new(GpgdSettings::new(q)),
             weights: QpWeights::diagonal(q.wrench_weights, q.force_weight, q.mpc_weight),
-            cone: FrictionCone { friction: q.friction, max_normal_force: q.max_normal_force_n },
+            cone: FrictionCone {
+                friction: config.ground.friction,
+                max_normal_force: q.max_normal_force_n,
+            },
             swing: config.swing.clone(),
             leg: config.leg.clone(),
             qp_unconverged: 0,
