@@ -688,7 +688,7 @@ impl FollowerConfig {
             "expected [] or two points (mount, far end)",
         )?;
         crate::compliance::cbf::Cbf::new(self.cbf_params(self.planner.max_acceleration_mps2[0]))
-            .map_err(|problem| ConfigError::Invalid { key: "cbf", problem })?;
+            .map_err(|e| ConfigError::Invalid { key: "cbf", problem: e.to_string() })?;
         check(positive(self.link.heartbeat_timeout_s), "link.heartbeat_timeout_s", "expected > 0")?;
         check(
             positive(self.link.telemetry_hz) && self.link.telemetry_hz <= self.control.rate_hz,

@@ -3,8 +3,8 @@
 //! SDK's stand example, as motor-side PD) and motors off.
 
 use crate::scenario::{ControllerSpec, JointsSpec};
-use tandem_follower::config::FollowerConfig;
-use tandem_follower::controller::Follower;
+use tandem_follower::config::{ConfigError, FollowerConfig};
+use tandem_follower::controller::{Follower, FollowerError};
 use tandem_follower::model::RobotModel;
 pub use tandem_follower::port::{Controller, JointReadings, LeaderInput, Sensors};
 use tandem_shared::command::JointCommand;
@@ -64,17 +64,31 @@ impl Controller for Passive {
     }
 }
 
+/// Why a scenario's controller could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    /// A joint target names a keyframe the model lacks.
+    #[error("the model has no keyframe '{0}'")]
+    NoKeyframe(String),
+    /// A keyframe's joint part is not 12 angles.
+    #[error("keyframe '{0}' does not hold 12 joint angles")]
+    NotTwelveJoints(String),
+    /// The follower's configuration is invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The follower could not be set up.
+    #[error(transparent)]
+    Follower(#[from] FollowerError),
+}
+
 /// Joint angles from a spec: a keyframe of the model (its joint part) or 12 numbers.
-pub fn resolve_joints(spec: &JointsSpec, model: &RobotModel) -> Result<[f64; 12], String> {
+pub fn resolve_joints(spec: &JointsSpec, model: &RobotModel) -> Result<[f64; 12], ControllerError> {
     match spec {
         JointsSpec::Angles(a) => Ok(*a),
         JointsSpec::Keyframe(name) => {
-            let key = model
-                .keyframe(name)
-                .ok_or_else(|| format!("the model has no keyframe '{name}'"))?;
-            key.qpos[7..]
-                .try_into()
-                .map_err(|_| format!("keyframe '{name}' does not hold 12 joint angles"))
+            let key =
+                model.keyframe(name).ok_or_else(|| ControllerError::NoKeyframe(name.clone()))?;
+            key.qpos[7..].try_into().map_err(|_| ControllerError::NotTwelveJoints(name.clone()))
         }
     }
 }
@@ -89,7 +103,7 @@ pub struct Built {
 }
 
 /// Builds the controller a scenario names for a robot.
-pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Built, String> {
+pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Built, ControllerError> {
     let layers = match spec {
         ControllerSpec::Follower { config } => Some(vec![("controller.config", config.clone())]),
         ControllerSpec::Vendor { config } => Some(vec![
@@ -106,9 +120,9 @@ pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Built, String>
         _ => None,
     };
     if let Some(layers) = layers {
-        let config = FollowerConfig::layered(&layers).map_err(|e| e.to_string())?;
+        let config = FollowerConfig::layered(&layers)?;
         let averaging_s = config.gait.period_s;
-        let follower = Follower::new(config, model).map_err(|e| e.to_string())?;
+        let follower = Follower::new(config, model)?;
         return Ok(Built { controller: Box::new(follower), averaging_s });
     }
     let controller: Box<dyn Controller> = match spec {

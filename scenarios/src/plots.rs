@@ -37,9 +37,24 @@ fn range(series: &[Series<'_>], axis: impl Fn(&(f64, f64)) -> f64) -> (f64, f64)
     (lo - pad, hi + pad)
 }
 
+/// A plot that could not be drawn or written.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct PlotError {
+    /// The SVG file.
+    pub path: std::path::PathBuf,
+    /// What the plotting library said.
+    pub message: String,
+}
+
 /// Panels stacked vertically over a shared time axis, one SVG file.
-pub fn stacked(path: &Path, title: &str, panels: &[(&str, Vec<Series<'_>>)]) -> Result<(), String> {
-    let fail = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+pub fn stacked(
+    path: &Path,
+    title: &str,
+    panels: &[(&str, Vec<Series<'_>>)],
+) -> Result<(), PlotError> {
+    let fail =
+        |e: &dyn std::fmt::Display| PlotError { path: path.to_owned(), message: e.to_string() };
     let height = 40 + 260 * panels.len() as u32;
     let root = SVGBackend::new(path, (900, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(&e))?;

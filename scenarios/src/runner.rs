@@ -82,6 +82,9 @@ pub enum RunError {
     /// The outputs could not be written (exit 3).
     #[error("cannot write outputs: {0}")]
     Output(String),
+    /// A plot could not be written (exit 3).
+    #[error("cannot write a plot: {0}")]
+    Plot(#[from] crate::plots::PlotError),
 }
 
 impl RunError {
@@ -337,10 +340,9 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         let topic = |t: &str| format!("/{}/{t}", spec.name);
         let truth = |t: &str| format!("/sim/{}/{t}", spec.name);
         // Built once in validation; a fresh one per run, since a controller has state.
-        let built =
-            controller::build(&scenario_robot.controller, &spec.model).map_err(|problem| {
-                RunError::Controller { robot: spec.name.clone(), time: 0.0, problem }
-            })?;
+        let built = controller::build(&scenario_robot.controller, &spec.model).map_err(|e| {
+            RunError::Controller { robot: spec.name.clone(), time: 0.0, problem: e.to_string() }
+        })?;
         let controller = match (&team, &scenario_robot.controller) {
             (Some(team), ControllerSpec::Follower { .. }) => {
                 let remote = team
@@ -843,8 +845,7 @@ fn write_plots(
                     ],
                 ),
             ],
-        )
-        .map_err(RunError::Output)?;
+        )?;
         let axis = |k: usize, label: &'static str| {
             (
                 label,
@@ -863,8 +864,7 @@ fn write_plots(
                 axis(2, "F_z [N]"),
                 ("ground reaction, sum of normals [N]", vec![Series::new("ΣF_n", &p.feet)]),
             ],
-        )
-        .map_err(RunError::Output)?;
+        )?;
         if !p.stability_margin.is_empty() {
             let mut panels = vec![
                 ("TAPS stability margin h [m]", vec![Series::new("h", &p.stability_margin)]),
@@ -880,8 +880,7 @@ fn write_plots(
                 &dir.join(format!("{name}_compliance.svg")),
                 &format!("{name}: TAPS and CBF"),
                 &panels,
-            )
-            .map_err(RunError::Output)?;
+            )?;
         }
     }
     if !gap.is_empty() {
@@ -889,7 +888,7 @@ fn write_plots(
         if !hand.is_empty() {
             panels.push(("largest hand force so far [N]", vec![Series::new("|F_hand|", hand)]));
         }
-        plots::stacked(&dir.join("rod.svg"), "rod", &panels).map_err(RunError::Output)?;
+        plots::stacked(&dir.join("rod.svg"), "rod", &panels)?;
     }
     Ok(())
 }

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tandem_follower::model::RobotModel;
 use tandem_follower::{Configuration, Vector12};
-use tandem_leader::script::{CommandScript, StepSpec};
+use tandem_leader::script::{CommandScript, ScriptError, StepSpec};
 
 /// Why a scenario file was rejected.
 #[derive(Debug, thiserror::Error)]
@@ -146,11 +146,11 @@ pub struct Robot {
 
 impl Robot {
     /// The robot's command script (`None` without `[[robot.command]]`).
-    pub fn command_script(&self) -> Option<Result<CommandScript, String>> {
+    pub fn command_script(&self) -> Option<Result<CommandScript, ScriptError>> {
         if self.command.is_empty() {
             return None;
         }
-        Some(CommandScript::from_specs(&self.command, "command").map_err(|e| e.to_string()))
+        Some(CommandScript::from_specs(&self.command, "command"))
     }
 }
 
@@ -580,7 +580,7 @@ impl Scenario {
             scripts.push(
                 r.command_script()
                     .transpose()
-                    .map_err(|problem| self.invalid(format!("robot[{i}].command"), problem))?,
+                    .map_err(|e| self.invalid(format!("robot[{i}].command"), e.to_string()))?,
             );
         }
         let mut force_targets = Vec::with_capacity(self.forces.len());
@@ -690,7 +690,7 @@ impl Scenario {
                 return Err(self.invalid(key("name"), format!("'{}' is used twice", r.name)));
             }
             if let Some(Err(problem)) = r.command_script() {
-                return Err(self.invalid(key("command"), problem));
+                return Err(self.invalid(key("command"), problem.to_string()));
             }
             if !finite(&r.position_m) || !r.yaw_rad.is_finite() {
                 return Err(self.invalid(key("position_m"), "expected finite numbers"));
@@ -1013,9 +1013,9 @@ fn world_spec(scenario: &Scenario) -> Result<WorldSpec, ScenarioError> {
             r.joints.as_ref().unwrap_or(&JointsSpec::Keyframe("stand".into())),
             &model,
         )
-        .map_err(|e| invalid(format!("robot[{i}].joints"), e))?;
+        .map_err(|e| invalid(format!("robot[{i}].joints"), e.to_string()))?;
         controller::build(&r.controller, &model)
-            .map_err(|e| invalid(format!("robot[{i}].controller"), e))?;
+            .map_err(|e| invalid(format!("robot[{i}].controller"), e.to_string()))?;
         let initial = Configuration {
             position: Vector3::from(r.position_m),
             orientation: yaw_rotation(r.yaw_rad),

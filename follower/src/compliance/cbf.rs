@@ -135,11 +135,23 @@ pub struct CbfParams {
     pub stale_after_s: f64,
 }
 
+/// A CBF parameter the barrier is meaningless with.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("cbf.{field} must be {rule}, got {value}")]
+pub struct InvalidCbfParam {
+    /// The field, as in the configuration.
+    pub field: &'static str,
+    /// What it must be.
+    pub rule: &'static str,
+    /// What it is.
+    pub value: f64,
+}
+
 impl CbfParams {
     /// Rejects parameters the barrier is meaningless with, naming the field.
-    pub fn validate(&self) -> Result<(), String> {
-        let check = |ok: bool, field: &str, rule: &str, value: f64| {
-            if ok { Ok(()) } else { Err(format!("cbf.{field} must be {rule}, got {value}")) }
+    pub fn validate(&self) -> Result<(), InvalidCbfParam> {
+        let check = |ok: bool, field: &'static str, rule: &'static str, value: f64| {
+            if ok { Ok(()) } else { Err(InvalidCbfParam { field, rule, value }) }
         };
         let positive = |v: f64| v.is_finite() && v > 0.0;
         let non_negative = |v: f64| v.is_finite() && v >= 0.0;
@@ -169,9 +181,9 @@ impl CbfParams {
             "finite and above crop.z_min_m",
             c.z_max_m,
         )?;
-        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
-            let v = self.trunk_half_extents_m[i];
-            check(non_negative(v), &format!("trunk_half_extents_m.{axis}"), "non-negative", v)?;
+        let axes = ["trunk_half_extents_m.x", "trunk_half_extents_m.y", "trunk_half_extents_m.z"];
+        for (field, v) in axes.into_iter().zip(self.trunk_half_extents_m.iter()) {
+            check(non_negative(*v), field, "non-negative", *v)?;
         }
         check(non_negative(self.rod_radius_m), "rod_radius_m", "non-negative", self.rod_radius_m)?;
         check(positive(self.stale_after_s), "stale_after_s", "positive", self.stale_after_s)
@@ -381,7 +393,7 @@ pub struct Cbf {
 
 impl Cbf {
     /// A filter that has seen no cloud yet (no obstacle, stale).
-    pub fn new(params: CbfParams) -> Result<Self, String> {
+    pub fn new(params: CbfParams) -> Result<Self, InvalidCbfParam> {
         params.validate()?;
         Ok(Self { params, obstacle: None, last_cloud_s: None })
     }
@@ -859,7 +871,8 @@ mod tests {
             let mut p = params();
             spoil(&mut p);
             let err = p.validate().unwrap_err();
-            assert!(err.starts_with(&format!("cbf.{field} ")), "{field}: {err}");
+            assert_eq!(err.field, field, "{err}");
+            assert!(err.to_string().starts_with(&format!("cbf.{field} must be ")), "{err}");
             assert!(Cbf::new(p).is_err());
         }
     }

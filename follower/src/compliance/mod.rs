@@ -116,7 +116,7 @@ impl Compliance {
             }),
             normal_filter: Butterworth2::new(OVERLOAD_NORMAL_CUTOFF_HZ, config.control.rate_hz)?,
             cbf: Cbf::new(config.cbf_params(p.max_acceleration_mps2[0]))
-                .map_err(|problem| ConfigError::Invalid { key: "cbf", problem })?,
+                .map_err(|e| ConfigError::Invalid { key: "cbf", problem: e.to_string() })?,
             cbf_enabled: config.cbf.enabled,
             lidar_in_base,
             rod: match config.cbf.rod_m.as_slice() {
