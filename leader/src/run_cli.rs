@@ -7,7 +7,7 @@ use tandem_leader::joystick::TeleopLimits;
 use tandem_leader::keyboard::{KeyboardSource, KeyboardTeleop};
 use tandem_leader::run::{RunOptions, VelocitySource, run};
 use tandem_leader::script::CommandScript;
-use tandem_shared::pki::check_node_dir;
+use tandem_shared::cli::CommonArgs;
 use tandem_shared::transport::{Access, Pairing, TransportConfig};
 
 #[derive(Debug, Args)]
@@ -50,23 +50,16 @@ pub(crate) struct RunArgs {
     /// one whose telemetry and echoes this leader takes.
     #[arg(long, default_value = "follower")]
     follower: String,
-    /// With --tls-dir: the certificate name of the program serving the robots (the simulator,
-    /// `sim`), the only one whose clock this leader takes (--sim-clock) and that takes the
-    /// driven robot's commands (--drive).
-    #[arg(long, value_name = "NAME", requires = "tls_dir")]
-    bridge: Option<String>,
     /// This leader's certificate name with --tls-dir.
     #[arg(long, default_value = "leader")]
     name: String,
-    /// The team: the namespace of every key.
-    #[arg(long, default_value = "tandem")]
-    team: String,
+    /// The team, its certificates and the program serving the robots (whose clock
+    /// --sim-clock takes and that takes --drive's commands).
+    #[command(flatten)]
+    common: CommonArgs,
     /// Endpoints to dial: the follower (and a simulator, for its clock).
     #[arg(long, value_name = "ENDPOINT", default_value = "tcp/127.0.0.1:7447")]
     connect: Vec<String>,
-    /// Directory with the team's certificates (`tandem-leader pki`): ca.pem, NAME.pem, NAME.key.
-    #[arg(long, value_name = "DIR")]
-    tls_dir: Option<PathBuf>,
     /// Drive this leader robot (under its vendor's controller, the rod's other end) with the
     /// source; the follower then gets standing commands and follows by the rod alone.
     #[arg(long, value_name = "ROBOT")]
@@ -145,11 +138,9 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
             );
         }
         // A folder holding the CA key, another node's key, or a key others may read is refused.
-        let tls = match &args.tls_dir {
-            Some(dir) => Some(check_node_dir(dir, &args.name)?),
-            None => None,
-        };
-        if tls.is_some() && args.bridge.is_none() && (args.sim_clock || args.drive.is_some()) {
+        let tls = args.common.tls(&args.name)?;
+        if tls.is_some() && args.common.bridge.is_none() && (args.sim_clock || args.drive.is_some())
+        {
             anyhow::bail!(
                 "--sim-clock and --drive over TLS need --bridge NAME: the simulator's certificate name"
             );
@@ -159,12 +150,12 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
             pairings: vec![Pairing {
                 follower: args.follower.clone(),
                 leader: args.name.clone(),
-                bridge: args.bridge.clone(),
+                bridge: args.common.bridge.clone(),
                 drives: args.drive.clone(),
             }],
         });
         let transport = TransportConfig {
-            team: args.team.clone(),
+            team: args.common.team.clone(),
             listen: Vec::new(),
             connect: args.connect.clone(),
             tls,

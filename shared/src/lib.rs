@@ -6,10 +6,13 @@
 //! defines them plus tandem's own `tandem_msgs` ([`msg`]), and the MCAP recorder that stores
 //! them as rosbag2 would ([`recorder`]), the Zenoh key expressions ([`keys`]) and the leader
 //! link's liveness and command rules ([`link`]), and with the `zenoh` feature the transport
-//! (`transport`) and the team PKI for its mutual TLS (`pki`). This crate depends on nothing
+//! (`transport`), the team PKI for its mutual TLS (`pki`) and the flags the network programs
+//! share (`cli`). This crate depends on nothing
 //! else in the workspace.
 
 pub mod cdr;
+#[cfg(feature = "zenoh")]
+pub mod cli;
 pub mod command;
 pub mod keys;
 pub mod link;

@@ -66,9 +66,10 @@ pub struct RunArgs {
     /// This robot's name: the keys it answers on, and its certificate's name with --tls-dir.
     #[arg(long, default_value = "follower")]
     pub name: String,
-    /// The team: the namespace of every key.
-    #[arg(long, default_value = "tandem")]
-    pub team: String,
+    /// The team, its certificates and the program serving this robot (only it may send the
+    /// robot's sensors; without --bridge, no peer may).
+    #[command(flatten)]
+    pub common: tandem_shared::cli::CommonArgs,
     /// Endpoints to listen on for the leader (the follower listens, the leader dials).
     #[arg(long, value_name = "ENDPOINT", default_value = "tcp/127.0.0.1:7447")]
     pub listen: Vec<String>,
@@ -76,18 +77,10 @@ pub struct RunArgs {
     /// --distributed`).
     #[arg(long, value_name = "ENDPOINT")]
     pub connect: Vec<String>,
-    /// Directory with the team's certificates (`tandem-leader pki`): ca.pem, NAME.pem, NAME.key.
-    #[arg(long, value_name = "DIR")]
-    pub tls_dir: Option<std::path::PathBuf>,
     /// The paired leader's certificate name: only it may command this robot (required with
     /// --tls-dir, and only possible with it).
     #[arg(long, value_name = "NAME")]
     pub leader: Option<String>,
-    /// With --tls-dir: the certificate name of the program that serves this robot over Zenoh
-    /// (the simulator, `sim` in `tandem-scenarios run --distributed --tls`); only it may send
-    /// the robot's sensors. Without it, no peer may.
-    #[arg(long, value_name = "NAME", requires = "tls_dir")]
-    pub bridge: Option<String>,
     /// A configuration file over the defaults (`follower/follower.default.toml` documents every key).
     #[arg(long, value_name = "FILE")]
     pub config: Option<std::path::PathBuf>,
@@ -135,15 +128,12 @@ impl RunArgs {
         }
         use tandem_shared::transport::{Access, Pairing};
         // A folder holding the CA key, another node's key, or a key others may read is refused.
-        let tls = match &self.tls_dir {
-            Some(dir) => Some(tandem_shared::pki::check_node_dir(dir, &self.name)?),
-            None => None,
-        };
-        match (&self.tls_dir, &self.leader) {
+        let tls = self.common.tls(&self.name)?;
+        match (&self.common.tls_dir, &self.leader) {
             (Some(_), None) => anyhow::bail!(
                 "--tls-dir needs --leader NAME: over TLS the follower obeys only its paired leader"
             ),
-            (Some(_), Some(_)) if !self.connect.is_empty() && self.bridge.is_none() => {
+            (Some(_), Some(_)) if !self.connect.is_empty() && self.common.bridge.is_none() => {
                 anyhow::bail!(
                     "--connect over TLS needs --bridge NAME: the certificate name of the program \
                      serving this robot (the simulator's is sim), the only one whose sensors it takes"
@@ -159,12 +149,12 @@ impl RunArgs {
             pairings: vec![Pairing {
                 follower: self.name.clone(),
                 leader: leader.clone(),
-                bridge: self.bridge.clone(),
+                bridge: self.common.bridge.clone(),
                 drives: None,
             }],
         });
         let transport = TransportConfig {
-            team: self.team.clone(),
+            team: self.common.team.clone(),
             listen: self.listen.clone(),
             connect: self.connect.clone(),
             tls,
