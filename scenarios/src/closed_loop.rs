@@ -1,19 +1,20 @@
 //! One follower on one simulated Go2, stepped by hand: the robot port without the runner's
 //! logging and scoring, for tests and benchmarks that drive the control tick themselves.
 
+use crate::random::Rng;
 use crate::runner::{self, Backend, RunError};
-use crate::scenario::ValidScenario;
+use crate::scenario::{Noise, ValidScenario};
 use crate::sensors::ImuSensor;
 use crate::sim::{SimError, Simulator};
+use crate::sim_robot::SimulatedRobot;
 use nalgebra::Isometry3;
-use tandem_follower::Vector12;
 use tandem_follower::config::FollowerConfig;
 use tandem_follower::controller::Follower;
-use tandem_follower::port::{JointReadings, LeaderInput, Sensors};
+use tandem_follower::port::{LeaderInput, Sensors};
 use tandem_shared::command::JointCommand;
 
-/// The loop: the scenario's world (its first robot carries the follower), the IMU, the last
-/// command and the torques the motors applied.
+/// The loop: the scenario's world (its first robot carries the follower, read without noise or
+/// latency through the simulated robot port) and the last command.
 pub struct ClosedLoop {
     /// The simulator.
     pub sim: Box<dyn Simulator>,
@@ -21,8 +22,7 @@ pub struct ClosedLoop {
     pub follower: Follower,
     /// The command in force.
     pub command: JointCommand,
-    imu: ImuSensor,
-    applied: Vector12,
+    port: SimulatedRobot,
     steps_per_tick: u64,
     step: u64,
 }
@@ -37,34 +37,27 @@ impl ClosedLoop {
             .site("imu")
             .map(|(_, s)| Isometry3::from_parts(s.position.into(), s.orientation))
             .unwrap_or_else(Isometry3::identity);
-        let mut imu = ImuSensor::new(site, world.gravity);
-        imu.update(&sim.robot_state(0), world.dt);
+        let port = SimulatedRobot::new(
+            0,
+            &sim.robot_state(0),
+            ImuSensor::new(site, world.gravity),
+            world.dt,
+            Noise::default(),
+            Rng::new(0, 0),
+            None,
+        );
         let steps_per_tick = (1.0 / (config.control.rate_hz * world.dt)).round().max(1.0) as u64;
         let follower = Follower::new(config, model)
             .map_err(|e| RunError::Output(format!("the follower: {e}")))?;
-        Ok(Self {
-            sim,
-            follower,
-            command: JointCommand::OFF,
-            imu,
-            applied: Vector12::zeros(),
-            steps_per_tick,
-            step: 0,
-        })
+        Ok(Self { sim, follower, command: JointCommand::OFF, port, steps_per_tick, step: 0 })
     }
 
     /// What the robot port reports now.
-    pub fn sensors(&self) -> Sensors {
+    pub fn sensors(&mut self) -> Sensors {
         let state = self.sim.robot_state(0);
-        Sensors {
-            time_s: self.step as f64 * self.sim.dt(),
-            joints: JointReadings {
-                position: state.config.joints.into(),
-                velocity: std::array::from_fn(|j| state.velocity[6 + j]),
-                torque: self.applied.into(),
-            },
-            imu: self.imu.reading().expect("updated at construction"),
-        }
+        self.port.sample_joints(&state);
+        self.port.sample_imu();
+        self.port.sensors(self.step as f64 * self.sim.dt())
     }
 
     /// One control tick on `sensors` (usually [`ClosedLoop::sensors`]).
@@ -76,12 +69,9 @@ impl ClosedLoop {
     pub fn advance(&mut self) -> Result<(), SimError> {
         for _ in 0..self.steps_per_tick {
             let state = self.sim.robot_state(0);
-            let q: [f64; 12] = state.config.joints.into();
-            let qd: [f64; 12] = std::array::from_fn(|j| state.velocity[6 + j]);
-            self.applied =
-                self.sim.set_joint_torques(0, &Vector12::from(self.command.torques(&q, &qd)));
+            self.port.actuate(self.sim.as_mut(), &state, self.step, &self.command);
             self.sim.step()?;
-            self.imu.update(&self.sim.robot_state(0), self.sim.dt());
+            self.port.advance_imu(&self.sim.robot_state(0), self.sim.dt());
             self.step += 1;
         }
         Ok(())

@@ -27,5 +27,6 @@ pub mod runner;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;
+pub mod sim_robot;
 pub mod team;
 pub mod tracking;

@@ -3,7 +3,7 @@
 //! and latency), applies scripted forces and the hand, and writes `summary.json`, `run.mcap`
 //! and plots (docs/conventions.md, Interface 2).
 
-use crate::controller::{self, Controller, JointReadings, LeaderInput, Sensors};
+use crate::controller::{self, Controller, LeaderInput};
 use crate::distributed::{FollowerProcess, Team};
 use crate::latency::LatencyLine;
 use crate::metrics::{Metrics, Stats};
@@ -12,8 +12,9 @@ use crate::random::Rng;
 use crate::rapier_backend::RapierSim;
 use crate::remote::VendorCommands;
 use crate::scenario::{ControllerSpec, Hand, ScenarioError, ValidScenario};
-use crate::sensors::{Gate, ImuReading, ImuSensor, LidarSensor};
+use crate::sensors::{Gate, ImuSensor, LidarSensor};
 use crate::sim::{BodyRef, RodEnd, SimError, Simulator, WorldSpec};
+use crate::sim_robot::SimulatedRobot;
 use crate::team::TeamTracking;
 use crate::tracking::{Tracking, TruthSample};
 use nalgebra::{Isometry3, Point3, Rotation2, Translation3, Vector2, Vector3};
@@ -21,10 +22,10 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 use std::time::Instant;
+use tandem_follower::Configuration;
 use tandem_follower::model::RobotModel;
 use tandem_follower::port::TickCounters;
 use tandem_follower::process::robot_port::{self, vector3 as vec3};
-use tandem_follower::{Configuration, Vector12};
 use tandem_leader::script::CommandScript;
 use tandem_shared::command::JointCommand;
 use tandem_shared::msg::builtin_interfaces::Time;
@@ -210,15 +211,10 @@ struct RobotRun {
     controller: Box<dyn Controller>,
     control_gate: Gate,
     command: JointCommand,
-    latency: Option<LatencyLine<JointCommand>>,
-    readings: JointReadings,
-    imu_reading: ImuReading,
+    port: SimulatedRobot,
     commands: Commands,
     tracking: Tracking,
-    applied_torques: Vector12,
-    imu: ImuSensor,
     lidar: Option<(LidarSensor, Gate)>,
-    noise_rng: Rng,
     channels: Channels,
     external_force: Vector3<f64>,
     external_torque: Vector3<f64>,
@@ -352,8 +348,18 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
             }
             _ => built.controller,
         };
-        let mut imu = ImuSensor::new(site(&spec.model, "imu"), world.gravity);
-        imu.update(&sim.robot_state(i), dt);
+        let port = SimulatedRobot::new(
+            i,
+            &sim.robot_state(i),
+            ImuSensor::new(site(&spec.model, "imu"), world.gravity),
+            dt,
+            scenario.sensors.noise.clone(),
+            Rng::new(seed, 200 + i as u64),
+            scenario
+                .latency
+                .as_ref()
+                .map(|l| LatencyLine::new(l, dt, Rng::new(seed, 100 + i as u64))),
+        );
         let lidar =
             scenario.sensors.lidar.as_ref().map(|l| {
                 (LidarSensor::new(site(&spec.model, "lidar"), l), Gate::new(l.rate_hz, dt))
@@ -375,12 +381,7 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
             control_gate: Gate::new(controller.rate_hz(), dt),
             controller,
             command: JointCommand::OFF,
-            latency: scenario
-                .latency
-                .as_ref()
-                .map(|l| LatencyLine::new(l, dt, Rng::new(seed, 100 + i as u64))),
-            readings: JointReadings::default(),
-            imu_reading: imu.reading().expect("updated"),
+            port,
             commands: match &team {
                 Some(team) if drives.contains(&Some(i)) => Commands::Driven(
                     team.vendor_commands(&spec.name)
@@ -393,10 +394,7 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
                 scenario.settle_s(),
                 built.averaging_s,
             ),
-            applied_torques: Vector12::zeros(),
-            imu,
             lidar,
-            noise_rng: Rng::new(seed, 200 + i as u64),
             channels,
             external_force: Vector3::zeros(),
             external_torque: Vector3::zeros(),
@@ -420,7 +418,6 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
     let joint_gate = Gate::new(scenario.sensors.joint_rate_hz, dt);
     let imu_gate = Gate::new(scenario.sensors.imu_rate_hz, dt);
     let truth_gate = Gate::new(scenario.sensors.truth_rate_hz, dt);
-    let noise = &scenario.sensors.noise;
     let total_steps = (scenario.duration_s / dt).round() as u64;
     let settle = scenario.settle_s();
     let mut rod_gap = Stats::default();
@@ -439,23 +436,11 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         for (i, robot) in robots.iter_mut().enumerate() {
             let state = sim.robot_state(i);
             if joint_gate.fires(step) {
-                let rng = &mut robot.noise_rng;
-                for j in 0..12 {
-                    robot.readings.position[j] =
-                        state.config.joints[j] + noise.joint_position_rad * rng.normal();
-                    robot.readings.velocity[j] =
-                        state.velocity[6 + j] + noise.joint_velocity_radps * rng.normal();
-                    robot.readings.torque[j] =
-                        robot.applied_torques[j] + noise.joint_torque_nm * rng.normal();
-                }
-                log.write(
-                    &robot.channels.joints,
-                    nanos(t),
-                    &robot_port::joint_state(t, &robot.readings),
-                )?;
+                let readings = robot.port.sample_joints(&state);
+                log.write(&robot.channels.joints, nanos(t), &robot_port::joint_state(t, readings))?;
             }
             if robot.control_gate.fires(step) {
-                let sensors = Sensors { time_s: t, joints: robot.readings, imu: robot.imu_reading };
+                let sensors = robot.port.sensors(t);
                 let leader = robot.commands.input(t);
                 robot.controller.tick(&sensors, &leader, &mut robot.command);
                 if let Some(problem) = robot.controller.failure() {
@@ -478,14 +463,7 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
                     &robot_port::joint_command_message(t, &robot.command),
                 )?;
             }
-            let applied = match &mut robot.latency {
-                Some(line) => line.step(step, &robot.command).1,
-                None => robot.command,
-            };
-            let q: [f64; 12] = state.config.joints.into();
-            let qd: [f64; 12] = std::array::from_fn(|j| state.velocity[6 + j]);
-            robot.applied_torques =
-                sim.set_joint_torques(i, &Vector12::from(applied.torques(&q, &qd)));
+            robot.port.actuate(sim.as_mut(), &state, step, &robot.command);
             robot.external_force = Vector3::zeros();
             robot.external_torque = Vector3::zeros();
         }
@@ -517,20 +495,10 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         let t = step as f64 * dt;
         for (i, robot) in robots.iter_mut().enumerate() {
             let state = sim.robot_state(i);
-            robot.imu.update(&state, dt);
+            robot.port.advance_imu(&state, dt);
             if imu_gate.fires(step) {
-                let r = robot.imu.reading().expect("updated");
-                let rng = &mut robot.noise_rng;
-                let gyro =
-                    r.angular_velocity + Vector3::from_fn(|_, _| noise.gyro_radps * rng.normal());
-                let accel = r.specific_force
-                    + Vector3::from_fn(|_, _| noise.accelerometer_mps2 * rng.normal());
-                robot.imu_reading = ImuReading {
-                    orientation: r.orientation,
-                    angular_velocity: gyro,
-                    specific_force: accel,
-                };
-                log.write(&robot.channels.imu, nanos(t), &robot_port::imu(t, &robot.imu_reading))?;
+                let reading = robot.port.sample_imu();
+                log.write(&robot.channels.imu, nanos(t), &robot_port::imu(t, reading))?;
             }
             if let Some((lidar, gate)) = &mut robot.lidar
                 && gate.fires(step)

@@ -87,3 +87,52 @@ fn gyro_reads_the_trunk_rate_in_the_imu_frame() {
     // The IMU is mounted level on the trunk: its frame is the trunk's.
     assert!(r.orientation.angle_to(&state.config.orientation) < 1e-12);
 }
+
+/// The simulated robot port reads each joint with the scenario's white noise: over many reads
+/// the error has mean 0 and the standard deviation asked for (per channel), and the applied
+/// torque it reports is what the simulator applied.
+#[test]
+fn the_simulated_robot_reads_with_the_noise_asked_for() {
+    use tandem_scenarios::random::Rng;
+    use tandem_scenarios::scenario::Noise;
+    use tandem_scenarios::sim_robot::SimulatedRobot;
+    use tandem_shared::command::JointCommand;
+    let mut sim = sim(0.5, 9.81);
+    let state = sim.robot_state(0);
+    let noise = Noise {
+        joint_position_rad: 0.01,
+        joint_velocity_radps: 0.2,
+        joint_torque_nm: 0.5,
+        gyro_radps: 0.03,
+        accelerometer_mps2: 0.1,
+    };
+    let imu = ImuSensor::new(imu_site(), 9.81);
+    let mut port = SimulatedRobot::new(0, &state, imu, 0.001, noise, Rng::new(7, 1), None);
+    let command = JointCommand { effort: [1.5; 12], ..JointCommand::OFF };
+    port.actuate(&mut sim, &state, 0, &command);
+    let n = 4000;
+    let (mut sum, mut sum_sq) = ([0.0; 3], [0.0; 3]);
+    for _ in 0..n {
+        let r = *port.sample_joints(&state);
+        let errors = [
+            r.position[4] - state.config.joints[4],
+            r.velocity[4] - state.velocity[10],
+            r.torque[4] - 1.5,
+        ];
+        for k in 0..3 {
+            sum[k] += errors[k];
+            sum_sq[k] += errors[k] * errors[k];
+        }
+    }
+    for (k, sigma) in [0.01, 0.2, 0.5].into_iter().enumerate() {
+        let mean = sum[k] / n as f64;
+        let std = (sum_sq[k] / n as f64 - mean * mean).sqrt();
+        assert!(mean.abs() < 4.0 * sigma / (n as f64).sqrt(), "channel {k}: mean {mean}");
+        assert!((std / sigma - 1.0).abs() < 0.1, "channel {k}: std {std} for {sigma}");
+    }
+    let quiet = ImuSensor::new(imu_site(), 9.81);
+    let mut exact =
+        SimulatedRobot::new(0, &state, quiet, 0.001, Noise::default(), Rng::new(7, 1), None);
+    let r = *exact.sample_joints(&state);
+    assert_eq!(r.position[4], state.config.joints[4], "no noise, the truth");
+}
