@@ -1,55 +1,25 @@
-//! The MuJoCo backend against closed forms (free fall, pendulums for armature, damping and
-//! friction loss, velocity conventions, a PD stand carrying its weight, a level rod's weight on
-//! its mounts) and against the rapier backend on the shipped scenarios.
+//! The MuJoCo backend: the conformance suite every backend passes (closed forms: free fall,
+//! velocity conventions, torque limits, a PD stand on its weight, payloads, rays), and its own
+//! checks (pendulums for armature, damping and friction loss, normal contact forces, a level
+//! rod's weight on its mounts), and against the rapier backend on the shipped scenarios.
 #![cfg(feature = "mujoco")]
 
 mod common;
 
+use common::conformance::{pd_step, standing, world};
 use nalgebra::{Unit, Vector3};
 use std::path::PathBuf;
-use std::sync::Arc;
 use tandem_follower::model::{Joint, RobotModel};
-use tandem_follower::{Configuration, Quadruped, Vector12};
 use tandem_scenarios::catalog;
 use tandem_scenarios::mujoco_backend::MujocoSim;
 use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::Scenario;
-use tandem_scenarios::sim::{BodyRef, BoxSpec, PayloadSpec, RobotSpec, Simulator, WorldSpec};
+use tandem_scenarios::sim::{BodyRef, PayloadSpec, RobotSpec, Simulator, WorldSpec};
 
-fn stand_joints() -> Vector12 {
-    Vector12::from_fn(|i, _| [0.0, 0.9, -1.8][i % 3])
-}
+common::conformance::conformance_suite!(super::mujoco);
 
-fn robot(name: &str, initial: Configuration) -> RobotSpec {
-    RobotSpec { name: name.into(), model: Arc::new(RobotModel::go2()), initial, payloads: vec![] }
-}
-
-fn world(gravity: f64, initial: Configuration) -> WorldSpec {
-    WorldSpec {
-        dt: 0.001,
-        solver_iterations: 4,
-        friction: 0.8,
-        gravity,
-        robots: vec![robot("go2", initial)],
-        boxes: vec![],
-        rod: None,
-    }
-}
-
-fn standing() -> Configuration {
-    let mut initial = Configuration::level(stand_joints());
-    initial.position.z = 0.29;
-    initial
-}
-
-/// Joint PD towards the stand at 500 Hz (every second 1 ms step), as `stand.toml` runs it.
-fn pd_step(sim: &mut MujocoSim, robot: usize, step: usize, kp: f64) {
-    if step.is_multiple_of(2) {
-        let state = sim.robot_state(robot);
-        let qd = state.velocity.fixed_rows::<12>(6);
-        let tau = (stand_joints() - state.config.joints) * kp - qd * 2.0;
-        sim.set_joint_torques(robot, &tau);
-    }
+fn mujoco(spec: &WorldSpec) -> Box<dyn Simulator> {
+    Box::new(MujocoSim::new(spec).unwrap())
 }
 
 #[test]
@@ -80,177 +50,24 @@ fn the_compiled_world_carries_the_typed_model() {
 }
 
 #[test]
-fn initial_state_is_the_requested_configuration() {
-    let joints = Vector12::from_fn(|i, _| [0.2, 0.7, -1.5][i % 3] + 0.01 * i as f64);
-    let mut initial = Configuration::from_rpy(Vector3::new(0.1, -0.05, 0.3), joints);
-    initial.position = Vector3::new(0.5, -0.2, 1.0);
-    let sim = MujocoSim::new(&world(0.0, initial)).unwrap();
-    let state = sim.robot_state(0);
-    assert!((state.config.joints - joints).amax() < 1e-12, "{}", state.config.joints);
-    assert!((state.config.position - initial.position).norm() < 1e-12);
-    assert!(state.config.orientation.angle_to(&initial.orientation) < 1e-9);
-}
-
-#[test]
-fn free_fall_matches_gravity() {
-    let mut initial = Configuration::level(stand_joints());
-    initial.position.z = 2.0;
-    let mut sim = MujocoSim::new(&world(9.81, initial)).unwrap();
-    for _ in 0..300 {
-        sim.step().unwrap();
-    }
-    let t = sim.time();
-    assert!((t - 0.3).abs() < 1e-9, "time {t}");
-    let state = sim.robot_state(0);
-    let vz = state.world_linear_velocity().z;
-    assert!((vz + 9.81 * t).abs() < 1e-6 * 9.81 * t, "v_z {vz} vs {}", -9.81 * t);
-    // z = z0 − ½ g t², up to the integrator's one-step error g·t·dt.
-    let expected = 2.0 - 0.5 * 9.81 * t * t;
-    let tolerance = 9.81 * t * sim.dt();
-    let z = state.config.position.z;
-    assert!((z - expected).abs() < tolerance, "{z} vs {expected}");
-}
-
-#[test]
-fn reported_velocity_is_the_trunk_origin_velocity_in_the_base_frame() {
-    let mut initial = Configuration::from_rpy(Vector3::new(0.2, 0.1, -0.4), stand_joints());
-    initial.position.z = 1.0;
-    let mut sim = MujocoSim::new(&world(0.0, initial)).unwrap();
-    // Spin and push it with an off-centre force, then let it fly freely.
-    for _ in 0..50 {
-        let p = sim.body_pose(BodyRef::Trunk(0)) * nalgebra::Point3::new(0.2, 0.1, 0.05);
-        sim.add_force(BodyRef::Trunk(0), Vector3::new(30.0, -20.0, 10.0), p.coords);
-        sim.step().unwrap();
-    }
-    for _ in 0..20 {
-        let before = sim.robot_state(0);
-        sim.step().unwrap();
-        let mid = sim.robot_state(0);
-        sim.step().unwrap();
-        let after = sim.robot_state(0);
-        let dt = 2.0 * sim.dt();
-        let fd_linear = (after.config.position - before.config.position) / dt;
-        let fd_angular =
-            (after.config.orientation * before.config.orientation.inverse()).scaled_axis() / dt;
-        let v = mid.world_linear_velocity();
-        let w = mid.world_angular_velocity();
-        assert!(w.norm() > 0.1, "the body spins: {w}");
-        assert!((fd_linear - v).norm() < 1e-3 * v.norm().max(1.0), "{fd_linear} vs {v}");
-        assert!(
-            (fd_angular - w).norm() < 1e-2 * w.norm(),
-            "fd {fd_angular} vs state {w}, body-frame state {}",
-            mid.config.orientation.inverse() * w
-        );
-        // A point fixed on the trunk: its finite-difference velocity is the reported one.
-        let local = nalgebra::Point3::new(0.1, -0.2, 0.3);
-        let world_point = |s: &tandem_scenarios::sim::RobotState| {
-            (s.config.orientation * local.coords) + s.config.position
-        };
-        let fd_point = (world_point(&after) - world_point(&before)) / dt;
-        let reported = sim_point_velocity_at(&mid, local.coords);
-        assert!((fd_point - reported).norm() < 1e-2 * reported.norm(), "{fd_point} vs {reported}");
-        let pv = sim.point_velocity(BodyRef::Trunk(0), world_point(&after));
-        assert!((pv - sim_point_velocity_at(&after, local.coords)).norm() < 1e-9, "{pv}");
-    }
-}
-
-/// v + ω × r at the trunk point `local` (base frame), from a reported state.
-fn sim_point_velocity_at(
-    state: &tandem_scenarios::sim::RobotState,
-    local: Vector3<f64>,
-) -> Vector3<f64> {
-    let r = state.config.orientation * local;
-    state.world_linear_velocity() + state.world_angular_velocity().cross(&r)
-}
-
-#[test]
-fn joint_torques_are_clamped_to_the_model_limits() {
-    let mut sim = MujocoSim::new(&world(0.0, standing())).unwrap();
-    let applied = sim.set_joint_torques(0, &Vector12::from_element(100.0));
-    let quad = Quadruped::go2();
-    for i in 0..12 {
-        assert_eq!(applied[i], quad.limits[i].torque);
-    }
-    let negative = sim.set_joint_torques(0, &Vector12::from_element(-100.0));
-    for i in 0..12 {
-        assert_eq!(negative[i], -quad.limits[i].torque);
-    }
-    let nan = sim.set_joint_torques(0, &Vector12::from_element(f64::NAN));
-    assert!(nan.iter().all(|t| *t == 0.0));
-}
-
-#[test]
-fn a_pd_stand_stays_up_ten_seconds_on_its_weight() {
+fn rays_from_inside_the_trunk_do_not_see_it() {
     let mut sim = MujocoSim::new(&world(9.81, standing())).unwrap();
-    let mut forces = Vec::new();
-    for step in 0..10_000 {
-        pd_step(&mut sim, 0, step, 60.0);
-        sim.step().unwrap();
-        if step > 5000 {
-            forces.push(sim.foot_contacts(0).force.iter().map(|f| f.z).sum::<f64>());
-        }
-    }
-    let height = sim.robot_state(0).config.position.z;
-    assert!(height > 0.24 && height < 0.3, "height {height}");
-    assert!(!sim.non_foot_ground_contact(0));
-    let contacts = sim.foot_contacts(0);
-    assert!(contacts.in_contact.iter().all(|c| *c), "{contacts:?}");
-    for f in contacts.force {
-        assert!(f.z > 0.0 && f.xy().norm() < 1e-6 * f.z.max(1.0), "normal and upwards: {f}");
-    }
-    // The four normal forces carry the robot's weight.
-    let mean = forces.iter().sum::<f64>() / forces.len() as f64;
-    let weight = Quadruped::go2().total_mass() * 9.81;
-    assert!((mean - weight).abs() < 0.01 * weight, "{mean} vs {weight}");
-}
-
-#[test]
-fn a_payload_adds_its_weight_to_the_feet() {
-    let mut spec = world(9.81, standing());
-    let payload = 5.0;
-    spec.robots[0].payloads.push(PayloadSpec {
-        mass: payload,
-        position: Vector3::new(0.0, 0.0, 0.08),
-        half_extents: Vector3::new(0.1, 0.05, 0.02),
-    });
-    let mut sim = MujocoSim::new(&spec).unwrap();
-    let mut forces = Vec::new();
-    for step in 0..3000 {
-        pd_step(&mut sim, 0, step, 80.0);
-        sim.step().unwrap();
-        if step > 2000 {
-            forces.push(sim.foot_contacts(0).force.iter().map(|f| f.z).sum::<f64>());
-        }
-    }
-    let mean = forces.iter().sum::<f64>() / forces.len() as f64;
-    let weight = (Quadruped::go2().total_mass() + payload) * 9.81;
-    assert!((mean - weight).abs() < 0.01 * weight, "{mean} vs {weight}");
-}
-
-#[test]
-fn rays_hit_a_box_and_the_ground_and_miss_into_the_void() {
-    let mut spec = world(9.81, standing());
-    spec.boxes.push(BoxSpec {
-        position: Vector3::new(2.0, 0.0, 0.5),
-        yaw: 0.0,
-        half_extents: Vector3::new(0.25, 1.0, 0.5),
-    });
-    let mut sim = MujocoSim::new(&spec).unwrap();
     sim.step().unwrap();
     let mut hits = Vec::new();
-    // From inside the trunk: its own geoms are not seen.
     let origin = sim.robot_state(0).config.position;
     sim.cast_rays(origin, &[Vector3::x(), Vector3::z(), -Vector3::z()], 10.0, &mut hits);
-    assert!((hits[0] - (1.75 - origin.x)).abs() < 1e-9, "box face at x = 1.75: {}", hits[0]);
-    assert!(hits[1].is_infinite(), "nothing above: {}", hits[1]);
+    assert!(hits[0].is_infinite() && hits[1].is_infinite(), "its own geoms unseen: {hits:?}");
     // Downwards the legs are in the way or the ground is: no farther than the ground.
     assert!(hits[2] <= origin.z + 1e-9, "{}", hits[2]);
-    let free = Vector3::new(0.5, 1.5, 0.5);
-    sim.cast_rays(free, &[-Vector3::z(), Vector3::x()], 10.0, &mut hits);
-    assert!((hits[0] - 0.5).abs() < 1e-9, "the ground: {}", hits[0]);
-    assert!(hits[1].is_infinite(), "the box ends at y = 1: {}", hits[1]);
-    sim.cast_rays(free, &[-Vector3::z()], 0.4, &mut hits);
-    assert!(hits[0].is_infinite(), "beyond the range: {}", hits[0]);
+}
+
+#[test]
+fn a_pd_stands_contact_forces_are_normal() {
+    // MuJoCo's feet are frictional spheres on a plane: at rest the reaction is purely normal.
+    let sim = common::conformance::a_pd_stand_stays_up_ten_seconds_on_its_weight(mujoco);
+    for f in sim.foot_contacts(0).force {
+        assert!(f.z > 0.0 && f.xy().norm() < 1e-6 * f.z.max(1.0), "normal and upwards: {f}");
+    }
 }
 
 /// Two standing Go2s 1.2 m apart, joined by a level 1 m rod of `mass` between the tops of
@@ -260,7 +77,7 @@ fn rod_pair(mass: f64) -> MujocoSim {
     let mut b = a;
     b.position.x = common::ROD_PAIR_SPACING_M;
     let mut spec = world(9.81, a);
-    spec.robots.push(robot("leader", b));
+    spec.robots.push(RobotSpec { name: "leader".into(), initial: b, ..spec.robots[0].clone() });
     spec.rod = Some(common::level_rod(mass));
     MujocoSim::new(&spec).unwrap()
 }

@@ -1,4 +1,6 @@
-//! Worlds the backend tests share.
+//! Worlds and checks the backend tests share.
+
+pub(crate) mod conformance;
 
 use nalgebra::Vector3;
 use tandem_scenarios::sim::{RodEnd, RodSpec};
