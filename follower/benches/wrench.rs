@@ -37,7 +37,7 @@ fn wrench(c: &mut Criterion) {
         ("wrench estimation per tick (default: inertial term, filter, tare)", true),
         ("wrench estimation per tick (paper's form: no inertial term)", false),
     ] {
-        let settings = WrenchSettings { inertial_terms, cutoff_hz: 3.0 };
+        let settings = WrenchSettings { inertial_terms, ..WrenchSettings::default() };
         let mut estimator = WrenchEstimator::new(settings, RATE_HZ).expect("valid cutoff");
         let mut tick = 0;
         c.bench_function(name, |b| {

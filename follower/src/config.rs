@@ -8,6 +8,7 @@
 
 use crate::estimation::contact::ContactParams;
 use crate::estimation::estimator::EstimatorParams;
+use crate::estimation::wrench::WrenchSettings;
 use crate::locomotion::gait::GaitMode;
 use crate::locomotion::taps::TapsParams;
 use serde::{Deserialize, Serialize};
@@ -208,18 +209,6 @@ pub struct LegConfig {
     pub friction_compensation: f64,
 }
 
-/// The base-wrench estimator (paper Section II-C).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WrenchConfig {
-    /// Include the inertial term M(q)ν̇ (the paper leaves it out).
-    pub inertial_terms: bool,
-    /// Low-pass cutoff on the base wrench [Hz]; 0: unfiltered.
-    pub cutoff_hz: f64,
-    /// Take a tare while standing still before the gait starts.
-    pub tare: bool,
-}
-
 /// The admittance law (paper Eq. acc_admittance); a_max is the planner's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -312,7 +301,7 @@ pub struct FollowerConfig {
     /// Leg torques.
     pub leg: LegConfig,
     /// Base-wrench estimator.
-    pub wrench: WrenchConfig,
+    pub wrench: WrenchSettings,
     /// Admittance law.
     pub admittance: AdmittanceConfig,
     /// TAPS and Algorithm 1; the nominal period and height are the gait's and the control's.
@@ -389,7 +378,7 @@ impl Default for FollowerConfig {
                 torque_limit_fraction: 1.0,
                 friction_compensation: 1.0,
             },
-            wrench: WrenchConfig { inertial_terms: true, cutoff_hz: 3.0, tare: true },
+            wrench: WrenchSettings::default(),
             admittance: AdmittanceConfig {
                 enabled: true,
                 dead_band_n: 3.0,
@@ -639,12 +628,7 @@ impl FollowerConfig {
             "leg.friction_compensation",
             "expected in [0, 1]",
         )?;
-        let w = &self.wrench;
-        check(
-            non_negative(w.cutoff_hz) && w.cutoff_hz < nyquist,
-            "wrench.cutoff_hz",
-            "expected 0 (off) or a cutoff below half the control rate",
-        )?;
+        self.wrench.validate(c.rate_hz)?;
         let a = &self.admittance;
         check(non_negative(a.dead_band_n), "admittance.dead_band_n", "expected ≥ 0")?;
         check(positive(a.min_max_force_n), "admittance.min_max_force_n", "expected > 0")?;
@@ -770,6 +754,9 @@ mod tests {
             FollowerConfig::layered(&[("--set", layer)]).unwrap().gait.mode,
             GaitMode::Stand
         );
+        let above_nyquist = FollowerConfig::parse_override("wrench.cutoff_hz=300").unwrap();
+        let error = FollowerConfig::layered(&[("--set", above_nyquist)]).unwrap_err().to_string();
+        assert!(error.starts_with("wrench.cutoff_hz: "), "{error}");
         let walk = FollowerConfig::parse_override("gait.mode=walk").unwrap();
         let error = FollowerConfig::layered(&[("--set", walk)]).unwrap_err().to_string();
         assert!(error.contains("walk") && error.contains("trot"), "{error}");

@@ -14,7 +14,7 @@ use crate::estimation::estimator::{
     EstimatorInput, EstimatorOutput, LegMeasurement, StateEstimator,
 };
 use crate::estimation::filters::{Butterworth2, CutoffError};
-use crate::estimation::wrench::{WrenchEstimate, WrenchEstimator, WrenchSettings};
+use crate::estimation::wrench::{WrenchEstimate, WrenchEstimator};
 use crate::locomotion::gait::LegPhase;
 use crate::locomotion::leg_control;
 use crate::model::kinematics::{FootPoint, OperationalJacobian};
@@ -135,13 +135,7 @@ impl BaseEstimation {
             position_filter: filter(config.filters.joint_position_hz)?,
             velocity_filter: filter(config.filters.joint_velocity_hz)?,
             torque_filter: filter(config.filters.joint_torque_hz)?,
-            wrench: WrenchEstimator::new(
-                WrenchSettings {
-                    inertial_terms: config.wrench.inertial_terms,
-                    cutoff_hz: config.wrench.cutoff_hz,
-                },
-                rate,
-            )?,
+            wrench: WrenchEstimator::new(config.wrench, rate)?,
             contact: ContactDetector::new(config.contact),
             estimator: None,
             config: config.estimator,

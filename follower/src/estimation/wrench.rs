@@ -11,6 +11,7 @@
 //! as tens of newtons, swing feet up to 175 N: docs/decisions.md, Wrench estimator inertial
 //! term), so it is an input here: pass ν̇ = 0 for the paper's form.
 
+use crate::config::ConfigError;
 use crate::estimation::filters::{Butterworth2, CutoffError};
 use crate::model::kinematics::{OperationalJacobian, SingularLeg};
 use crate::model::quadruped::{Matrix18, Vector18};
@@ -32,13 +33,40 @@ pub fn external_wrench(
     Ok(-jacobian.solve_transpose(&generalized)?)
 }
 
-/// How the estimator runs.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// How the estimator runs: the follower configuration's `[wrench]` table, as is.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct WrenchSettings {
     /// Include M(q)ν̇ (ν̇ by backward difference); false is the paper's form.
     pub inertial_terms: bool,
     /// Butterworth cutoff on the base wrench [Hz]; 0: unfiltered.
     pub cutoff_hz: f64,
+    /// Take a tare while standing still before the gait starts (the base estimation stage
+    /// says when).
+    pub tare: bool,
+}
+
+impl Default for WrenchSettings {
+    /// With the inertial term, a 3 Hz low-pass and the tare (docs/decisions.md, Wrench
+    /// estimator inertial term and Wrench estimator filtering).
+    fn default() -> Self {
+        Self { inertial_terms: true, cutoff_hz: 3.0, tare: true }
+    }
+}
+
+impl WrenchSettings {
+    /// Rejects a cutoff the low-pass cannot have at a tick rate of `rate_hz`.
+    pub fn validate(&self, rate_hz: f64) -> Result<(), ConfigError> {
+        let c = self.cutoff_hz;
+        if c.is_finite() && c >= 0.0 && c < rate_hz / 2.0 {
+            Ok(())
+        } else {
+            Err(ConfigError::Invalid {
+                key: "wrench.cutoff_hz",
+                problem: "expected 0 (off) or a cutoff below half the control rate".into(),
+            })
+        }
+    }
 }
 
 /// One estimate.
