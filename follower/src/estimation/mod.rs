@@ -15,7 +15,7 @@ use crate::estimation::estimator::{
 };
 use crate::estimation::filters::{Butterworth2, CutoffError};
 use crate::estimation::wrench::{WrenchEstimate, WrenchEstimator};
-use crate::locomotion::gait::LegPhase;
+use crate::locomotion::gait::{GaitSchedule, LegPhase};
 use crate::locomotion::leg_control;
 use crate::model::kinematics::{FootPoint, OperationalJacobian};
 use crate::port::Sensors;
@@ -46,16 +46,6 @@ pub enum TickFault {
     NonFiniteTorques,
     /// The joint command is not finite.
     NonFiniteCommand,
-}
-
-/// What the scheduler says of the gait this tick, which the contact detector and the estimator
-/// weigh the measurements by.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GaitSchedule {
-    /// Each leg's scheduled phase.
-    pub phases: [LegPhase; LEG_COUNT],
-    /// All feet down for good (standing, not a trot's stance).
-    pub standing: bool,
 }
 
 /// The base estimation stage's output: the robot's state as the rest of the tick uses it.
@@ -117,7 +107,7 @@ pub struct BaseEstimation {
     wrench: WrenchEstimator,
     contact: ContactDetector,
     estimator: Option<StateEstimator>,
-    config: crate::estimation::estimator::EstimatorParams,
+    estimator_params: crate::estimation::estimator::EstimatorParams,
     tare: bool,
     tare_until_s: f64,
     estimate: Option<BaseEstimate>,
@@ -138,16 +128,11 @@ impl BaseEstimation {
             wrench: WrenchEstimator::new(config.wrench, rate)?,
             contact: ContactDetector::new(config.contact),
             estimator: None,
-            config: config.estimator,
+            estimator_params: config.estimator,
             tare: config.wrench.tare,
             tare_until_s: config.gait.start_after_s,
             estimate: None,
         })
-    }
-
-    /// The last estimate, if a tick has made one.
-    pub fn estimate(&self) -> Option<&BaseEstimate> {
-        self.estimate.as_ref()
     }
 
     /// One tick, `elapsed_s` after the first, `dt` after the last.
@@ -192,7 +177,7 @@ impl BaseEstimation {
 
         let joints = Vector12::from(q);
         let qd_v = Vector12::from(qd);
-        let params = self.config;
+        let params = self.estimator_params;
         let estimator = self.estimator.get_or_insert_with(|| {
             // Start on the ground: the trunk above the mean foot height, at the origin in x, y.
             let config = Configuration { position: Vector3::zeros(), orientation, joints };

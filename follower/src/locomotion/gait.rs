@@ -36,6 +36,16 @@ impl LegPhase {
     }
 }
 
+/// What the scheduler says of the gait this tick, which the contact detector and the estimator
+/// weigh the measurements by.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaitSchedule {
+    /// Each leg's scheduled phase.
+    pub phases: [LegPhase; LEG_COUNT],
+    /// All feet down for good (standing, not a trot's stance).
+    pub standing: bool,
+}
+
 /// Trot phase offsets: FL and RR together, FR and RL half a period later.
 pub const TROT_OFFSETS: [f64; LEG_COUNT] = [0.0, 0.5, 0.5, 0.0];
 

@@ -5,9 +5,9 @@
 use crate::Quadruped;
 use crate::compliance::base_planner::BaseReference;
 use crate::config::FollowerConfig;
-use crate::estimation::{BaseEstimate, GaitSchedule};
+use crate::estimation::BaseEstimate;
 use crate::locomotion::footstep::{self, FootstepInput, FootstepParams};
-use crate::locomotion::gait::{GaitMode, GaitScheduler, LegPhase};
+use crate::locomotion::gait::{GaitMode, GaitSchedule, GaitScheduler, LegPhase};
 use crate::locomotion::leg_control::LegTask;
 use crate::locomotion::mpc::{MpcInput, MpcPlan, MpcRunner, MpcState};
 use crate::locomotion::swing::SwingTrajectory;
