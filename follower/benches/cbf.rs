@@ -43,8 +43,8 @@ fn cbf(c: &mut Criterion) {
     );
     let base = Isometry3::new(Vector3::new(1.0, 2.0, 0.3), Vector3::z() * 0.4);
     let rod = Segment { start: Vector3::new(0.2, 0.0, 0.1), end: Vector3::new(0.9, 0.0, 0.3) };
-    let params = tandem_follower::config::FollowerConfig::default().cbf_params(1.0);
-    let mut filter = Cbf::new(params).expect("the defaults are valid");
+    let params = tandem_follower::compliance::cbf::CbfParams::default();
+    let mut filter = Cbf::new(params, 1.0).expect("the defaults are valid");
     let stats = filter.observe(0.0, &cloud, &lidar, &base, Some(rod)).expect("first cloud");
     println!(
         "cloud of {}: {} in the crop, {} of them self-filtered, obstacle {:?}",

@@ -13,7 +13,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Matrix3, Vector3};
 use std::hint::black_box;
-use tandem_follower::estimation::wrench::{WrenchEstimator, WrenchSettings, external_wrench};
+use tandem_follower::estimation::wrench::{WrenchEstimator, WrenchParams, external_wrench};
 use tandem_follower::model::kinematics::{FootPoint, OperationalJacobian};
 use tandem_follower::{Configuration, Matrix18, Quadruped, Vector12, Vector18};
 
@@ -37,7 +37,7 @@ fn wrench(c: &mut Criterion) {
         ("wrench estimation per tick (default: inertial term, filter, tare)", true),
         ("wrench estimation per tick (paper's form: no inertial term)", false),
     ] {
-        let settings = WrenchSettings { inertial_terms, ..WrenchSettings::default() };
+        let settings = WrenchParams { inertial_terms, ..WrenchParams::default() };
         let mut estimator = WrenchEstimator::new(settings, RATE_HZ).expect("valid cutoff");
         let mut tick = 0;
         c.bench_function(name, |b| {

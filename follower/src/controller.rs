@@ -1,7 +1,7 @@
 //! The follower's control tick: four stages in the data-flow order of docs/conventions.md,
 //! The control tick, each a struct in the module that owns its equations.
 //!
-//! Each tick, at [`crate::config::ControlConfig::rate_hz`], after the sensors are checked (a
+//! Each tick, at [`crate::config::ControlParams::rate_hz`], after the sensors are checked (a
 //! non-finite reading gives the damping fallback) and the gait scheduler's clock advanced:
 //! 1. [`BaseEstimation`]: joint filters, the base's orientation and rates from the IMU, the
 //!    wrench estimator's foot forces and base wrench, contact detection and the Kalman filter
@@ -36,7 +36,6 @@ use crate::locomotion::mpc::{MpcRunner, MpcSettings};
 use crate::locomotion::taps::TapsState;
 use crate::locomotion::whole_body::WholeBody;
 use crate::model::RobotModel;
-use crate::model::spatial::RigidInertia;
 use crate::port::{Controller, LeaderInput, Sensors, Telemetry, TickCounters};
 use nalgebra::{Isometry3, Vector2, Vector3};
 use tandem_shared::command::JointCommand;
@@ -205,17 +204,8 @@ impl Follower {
         })?;
         // A declared payload is part of the trunk: the dynamics, the estimator and the MPC's
         // mass carry it, so it is not read as an external force.
-        let payload = &config.payload;
-        if payload.mass_kg > 0.0 {
-            let [a, b, c] = payload.half_extents_m;
-            let m = payload.mass_kg;
-            let inertia = nalgebra::Matrix3::from_diagonal(&Vector3::new(
-                m / 3.0 * (b * b + c * c),
-                m / 3.0 * (a * a + c * c),
-                m / 3.0 * (a * a + b * b),
-            ));
-            quadruped.base_inertia +=
-                RigidInertia::from_com(m, Vector3::from(payload.position_m), inertia);
+        if config.payload.mass_kg > 0.0 {
+            quadruped.base_inertia += config.payload.inertia();
         }
         let site = |name: &str| {
             model

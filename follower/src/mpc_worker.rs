@@ -10,7 +10,7 @@
 //! A failed solve is counted and, if asked, saved as a replayable problem file
 //! ([`crate::locomotion::mpc::MpcProblem`]); the last good plan stays in its slot.
 
-use crate::config::MpcConfig;
+use crate::locomotion::mpc::MpcParams;
 use crate::locomotion::mpc::{
     ConvexMpc, MpcInput, MpcPlan, MpcRunner, MpcSettings, MpcSetupError, MpcState,
 };
@@ -47,7 +47,7 @@ pub fn dump_failure(mpc: &ConvexMpc, input: &MpcInput, dir: &Option<PathBuf>, fa
 /// `mpc.dump_failures_to` when set.
 pub fn runner(
     settings: MpcSettings,
-    config: &MpcConfig,
+    config: &MpcParams,
 ) -> Result<Box<dyn MpcRunner>, MpcSetupError> {
     let dump_dir =
         (!config.dump_failures_to.is_empty()).then(|| PathBuf::from(&config.dump_failures_to));

@@ -17,8 +17,8 @@ fn observe_and_filter_do_not_allocate() {
     let rod = Segment { start: Vector3::new(0.2, 0.0, 0.1), end: Vector3::new(0.9, 0.0, 0.3) };
     let lidar = Isometry3::new(Vector3::new(0.28945, 0.0, -0.046825), Vector3::y() * 2.8782);
     let base = Isometry3::new(Vector3::new(1.0, 2.0, 0.3), Vector3::z() * 0.4);
-    let params = tandem_follower::config::FollowerConfig::default().cbf_params(1.0);
-    let mut cbf = Cbf::new(params).expect("the defaults are valid");
+    let params = tandem_follower::compliance::cbf::CbfParams::default();
+    let mut cbf = Cbf::new(params, 1.0).expect("the defaults are valid");
     // The counter itself works: a Vec allocates.
     assert!(allocations_in(|| drop(std::hint::black_box(vec![1u8; 16]))) > 0);
     let count = allocations_in(|| {

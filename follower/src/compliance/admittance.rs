@@ -13,37 +13,80 @@
 //!
 //! [`OverloadGuard`] is the controlled stop for a force the feet cannot resist.
 
+use crate::config::{ConfigError, check, non_negative, positive};
 use nalgebra::Vector2;
 
-/// Parameters of the law.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Parameters of the law and of its overload guard: the follower configuration's
+/// `[admittance]` table. a_max is the planner's and μ the ground's.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AdmittanceParams {
-    /// a_max along x, y of the base [m/s²].
-    pub max_acceleration: Vector2<f64>,
-    /// μ used for |F|max.
-    pub friction: f64,
+    /// Move with the estimated external force.
+    pub enabled: bool,
     /// Forces below this are ignored, and this much is taken off larger ones [N].
     pub dead_band_n: f64,
     /// |F|max never drops below this (a robot lifted off the ground) [N].
     pub min_max_force_n: f64,
+    /// |F̂_xy| > |F|max this long switches to the controlled stop [s].
+    pub overload_after_s: f64,
+    /// |F̂_xy| ≤ |F|max this long ends the controlled stop [s].
+    pub overload_release_s: f64,
+}
+
+impl Default for AdmittanceParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            dead_band_n: 3.0,
+            min_max_force_n: 10.0,
+            overload_after_s: 0.3,
+            overload_release_s: 2.0,
+        }
+    }
+}
+
+impl AdmittanceParams {
+    /// Checks the band, the floor and the guard's delays, naming the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(non_negative(self.dead_band_n), "admittance.dead_band_n", "expected ≥ 0")?;
+        check(positive(self.min_max_force_n), "admittance.min_max_force_n", "expected > 0")?;
+        check(positive(self.overload_after_s), "admittance.overload_after_s", "expected > 0")?;
+        check(
+            non_negative(self.overload_release_s),
+            "admittance.overload_release_s",
+            "expected ≥ 0",
+        )
+    }
 }
 
 /// The law.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AdmittanceLaw {
-    /// Its parameters.
-    pub params: AdmittanceParams,
+    params: AdmittanceParams,
+    max_acceleration: Vector2<f64>,
+    friction: f64,
 }
 
 impl AdmittanceLaw {
+    /// The law of `params` with the planner's a_max (x, y of the base) [m/s²] and the
+    /// ground's μ.
+    pub fn new(params: AdmittanceParams, max_acceleration: Vector2<f64>, friction: f64) -> Self {
+        Self { params, max_acceleration, friction }
+    }
+
+    /// Its parameters.
+    pub fn params(&self) -> &AdmittanceParams {
+        &self.params
+    }
+
     /// |F|max = μ N for a total normal force N [N].
     pub fn max_force(&self, total_normal_force_n: f64) -> f64 {
-        (self.params.friction * total_normal_force_n.max(0.0)).max(self.params.min_max_force_n)
+        (self.friction * total_normal_force_n.max(0.0)).max(self.params.min_max_force_n)
     }
 
     /// K_f = a_max / |F|max per axis [m/s² per N].
     pub fn k_f(&self, total_normal_force_n: f64) -> Vector2<f64> {
-        self.params.max_acceleration / self.max_force(total_normal_force_n)
+        self.max_acceleration / self.max_force(total_normal_force_n)
     }
 
     /// The force after the dead band (same direction, |F| − band, zero inside it).
@@ -62,37 +105,35 @@ impl AdmittanceLaw {
     }
 }
 
-/// When a force beyond |F|max becomes a controlled stop.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct OverloadParams {
-    /// |F̂_xy| > |F|max this long stops the robot [s].
-    pub after_s: f64,
-    /// |F̂_xy| ≤ |F|max this long releases the stop [s].
-    pub release_s: f64,
-}
-
 /// The controlled stop for an estimated force beyond what the feet can resist, |F̂_xy| > |F|max
 /// (say the leader fell onto the rod). Following such a force would saturate the admittance at
 /// v_max and run with it, so instead the robot drops the leader's command and the admittance
 /// term: the planner brings the velocity to zero within its acceleration limits and the robot
 /// resists, as hard as its feet allow, stepping in place.
 ///
-/// The force must stay beyond |F|max for `after_s` (a push-recovery impulse passes through the
-/// estimator's low-pass in well under 0.3 s) and back within it for `release_s` before the
+/// The force must stay beyond |F|max for `overload_after_s` (a push-recovery impulse passes through the
+/// estimator's low-pass in well under 0.3 s) and back within it for `overload_release_s` before the
 /// robot follows again, so a leader leaning on the rod does not make it lurch on and off. A
 /// non-finite force counts as beyond |F|max.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OverloadGuard {
-    params: OverloadParams,
+    after_s: f64,
+    release_s: f64,
     over_s: f64,
     within_s: f64,
     stopped: bool,
 }
 
 impl OverloadGuard {
-    /// A guard that has seen no overload.
-    pub fn new(params: OverloadParams) -> Self {
-        Self { params, over_s: 0.0, within_s: 0.0, stopped: false }
+    /// A guard with the delays of `params` that has seen no overload.
+    pub fn new(params: &AdmittanceParams) -> Self {
+        Self {
+            after_s: params.overload_after_s,
+            release_s: params.overload_release_s,
+            over_s: 0.0,
+            within_s: 0.0,
+            stopped: false,
+        }
     }
 
     /// Takes one tick of `dt` [s] with the horizontal force magnitude `force_n` and the limit
@@ -101,13 +142,13 @@ impl OverloadGuard {
         if force_n.is_finite() && force_n <= max_force_n {
             self.over_s = 0.0;
             self.within_s += dt;
-            if self.stopped && self.within_s >= self.params.release_s {
+            if self.stopped && self.within_s >= self.release_s {
                 self.stopped = false;
             }
         } else {
             self.within_s = 0.0;
             self.over_s += dt;
-            if self.over_s >= self.params.after_s {
+            if self.over_s >= self.after_s {
                 self.stopped = true;
             }
         }
@@ -127,25 +168,20 @@ mod tests {
     use proptest::prelude::*;
 
     fn law() -> AdmittanceLaw {
-        AdmittanceLaw {
-            params: AdmittanceParams {
-                max_acceleration: Vector2::new(1.0, 1.0),
-                friction: 0.4,
-                dead_band_n: 3.0,
-                min_max_force_n: 10.0,
-            },
-        }
+        let params =
+            AdmittanceParams { dead_band_n: 3.0, min_max_force_n: 10.0, ..Default::default() };
+        AdmittanceLaw::new(params, Vector2::new(1.0, 1.0), 0.4)
     }
 
     fn planner(v_max: Vector2<f64>) -> BasePlanner {
         BasePlanner::new(
             BasePlannerParams {
-                max_acceleration: Vector2::new(1.0, 1.0),
-                max_velocity: v_max,
-                k_b: BasePlannerParams::paper_k_b(1.0, v_max.x),
-                velocity_band: 100.0,
-                max_yaw_acceleration: 1.0,
-                max_yaw_rate: 1.0,
+                max_acceleration_mps2: [1.0, 1.0],
+                max_velocity_mps: v_max.into(),
+                k_b: 0.0,
+                velocity_band_mps: 100.0,
+                max_yaw_acceleration_radps2: 1.0,
+                max_yaw_rate_radps: 1.0,
             },
             Vector2::zeros(),
             0.0,
@@ -191,7 +227,7 @@ mod tests {
         let normal = 150.0;
         let f_max = law.max_force(normal);
         assert!((f_max - 60.0).abs() < 1e-12);
-        let push = Vector2::new(f_max + law.params.dead_band_n, 0.0);
+        let push = Vector2::new(f_max + law.params().dead_band_n, 0.0);
         assert!((law.acceleration(&push, normal).x - 1.0).abs() < 1e-12, "a_max at rest");
         let v = settle(push, normal, Vector2::new(1.0, 1.0), 30.0);
         assert!((v.x - 1.0).abs() < 1e-6, "v_max in steady state: {v}");
@@ -207,7 +243,12 @@ mod tests {
     }
 
     fn guard() -> OverloadGuard {
-        OverloadGuard::new(OverloadParams { after_s: 0.3, release_s: 2.0 })
+        let params = AdmittanceParams {
+            overload_after_s: 0.3,
+            overload_release_s: 2.0,
+            ..Default::default()
+        };
+        OverloadGuard::new(&params)
     }
 
     /// Ticks until the guard's state flips, returning the time taken (None within 10 s).

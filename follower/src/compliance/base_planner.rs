@@ -14,29 +14,80 @@
 //!
 //! Yaw follows the commanded yaw rate through the same rate limit (the paper plans x, y only).
 
+use crate::config::{ConfigError, check, non_negative, positive};
 use nalgebra::{Rotation2, Vector2};
 
-/// Limits and gains of the planner.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Limits and gains of the planner: the follower configuration's `[planner]` table.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BasePlannerParams {
     /// Per-component acceleration limit a_max (x, y in B) [m/s²].
-    pub max_acceleration: Vector2<f64>,
+    pub max_acceleration_mps2: [f64; 2],
     /// Per-component velocity limit v_max (x, y in G) [m/s].
-    pub max_velocity: Vector2<f64>,
-    /// Velocity-tracking gain K_b [1/s]; the paper's choice is a_max / v_max.
+    pub max_velocity_mps: [f64; 2],
+    /// Velocity-tracking gain K_b [1/s]; 0 takes the paper's a_max / v_max ([`Self::k_b`]).
     pub k_b: f64,
     /// Half-width δ_v of the band around the estimated velocity [m/s].
-    pub velocity_band: f64,
+    pub velocity_band_mps: f64,
     /// Yaw acceleration limit [rad/s²].
-    pub max_yaw_acceleration: f64,
+    pub max_yaw_acceleration_radps2: f64,
     /// Yaw rate limit [rad/s].
-    pub max_yaw_rate: f64,
+    pub max_yaw_rate_radps: f64,
+}
+
+impl Default for BasePlannerParams {
+    fn default() -> Self {
+        Self {
+            max_acceleration_mps2: [1.0, 1.0],
+            max_velocity_mps: [1.0, 0.6],
+            k_b: 0.0,
+            velocity_band_mps: 0.3,
+            max_yaw_acceleration_radps2: 2.0,
+            max_yaw_rate_radps: 1.5,
+        }
+    }
 }
 
 impl BasePlannerParams {
-    /// The paper's gain K_b = a_max / v_max (Eq. after acc_admittance), from the x components.
-    pub fn paper_k_b(max_acceleration: f64, max_velocity: f64) -> f64 {
-        max_acceleration / max_velocity
+    /// a_max (x, y in B) [m/s²].
+    pub fn max_acceleration(&self) -> Vector2<f64> {
+        Vector2::from(self.max_acceleration_mps2)
+    }
+
+    /// v_max (x, y in G) [m/s].
+    pub fn max_velocity(&self) -> Vector2<f64> {
+        Vector2::from(self.max_velocity_mps)
+    }
+
+    /// The gain in force: `k_b` when set, else the paper's K_b = a_max / v_max (Eq. after
+    /// acc_admittance) from the x components.
+    pub fn k_b(&self) -> f64 {
+        if self.k_b > 0.0 {
+            self.k_b
+        } else {
+            self.max_acceleration_mps2[0] / self.max_velocity_mps[0]
+        }
+    }
+
+    /// Checks the limits and gains, naming the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            self.max_acceleration_mps2.iter().all(|&a| positive(a)),
+            "planner.max_acceleration_mps2",
+            "expected > 0",
+        )?;
+        check(
+            self.max_velocity_mps.iter().all(|&v| positive(v)),
+            "planner.max_velocity_mps",
+            "expected > 0",
+        )?;
+        check(non_negative(self.k_b), "planner.k_b", "expected ≥ 0 (0: a_max / v_max)")?;
+        check(positive(self.velocity_band_mps), "planner.velocity_band_mps", "expected > 0")?;
+        check(
+            positive(self.max_yaw_acceleration_radps2) && positive(self.max_yaw_rate_radps),
+            "planner",
+            "expected positive yaw limits",
+        )
     }
 }
 
@@ -71,6 +122,8 @@ pub struct BaseReference {
 #[derive(Debug, Clone, PartialEq)]
 pub struct BasePlanner {
     params: BasePlannerParams,
+    /// K_b in force ([`BasePlannerParams::k_b`]).
+    k_b: f64,
     reference: BaseReference,
 }
 
@@ -79,6 +132,7 @@ impl BasePlanner {
     pub fn new(params: BasePlannerParams, position: Vector2<f64>, yaw: f64) -> Self {
         Self {
             params,
+            k_b: params.k_b(),
             reference: BaseReference {
                 position,
                 velocity: Vector2::zeros(),
@@ -109,7 +163,7 @@ impl BasePlanner {
     /// frame of the desired yaw): the caller adds the admittance term and filters the sum.
     pub fn tracking_acceleration(&self, velocity_command: &Vector2<f64>) -> Vector2<f64> {
         let r = &self.reference;
-        (velocity_command - Rotation2::new(r.yaw).inverse() * r.velocity) * self.params.k_b
+        (velocity_command - Rotation2::new(r.yaw).inverse() * r.velocity) * self.k_b
     }
 
     /// One tick of `dt` seconds.
@@ -117,19 +171,21 @@ impl BasePlanner {
         let p = &self.params;
         let r = &mut self.reference;
         let yaw = Rotation2::new(r.yaw);
-        let clamped_b = input.acceleration.zip_map(&p.max_acceleration, |a, m| a.clamp(-m, m));
+        let clamped_b = input.acceleration.zip_map(&p.max_acceleration(), |a, m| a.clamp(-m, m));
         let a = yaw * clamped_b;
         let previous_velocity = r.velocity;
-        let velocity = (previous_velocity + a * dt).zip_map(&p.max_velocity, |v, m| v.clamp(-m, m));
+        let velocity =
+            (previous_velocity + a * dt).zip_map(&p.max_velocity(), |v, m| v.clamp(-m, m));
         r.position += previous_velocity * dt + a * (0.5 * dt * dt);
-        r.velocity = velocity.zip_map(&input.estimated_velocity, |v, e| {
-            v.clamp(e - p.velocity_band, e + p.velocity_band)
-        });
+        let band = p.velocity_band_mps;
+        r.velocity =
+            velocity.zip_map(&input.estimated_velocity, |v, e| v.clamp(e - band, e + band));
         r.acceleration = a;
-        let yaw_acceleration = ((input.yaw_rate_command - r.yaw_rate) * p.k_b)
-            .clamp(-p.max_yaw_acceleration, p.max_yaw_acceleration);
+        let yaw_acceleration = ((input.yaw_rate_command - r.yaw_rate) * self.k_b)
+            .clamp(-p.max_yaw_acceleration_radps2, p.max_yaw_acceleration_radps2);
         let previous_rate = r.yaw_rate;
-        r.yaw_rate = (previous_rate + yaw_acceleration * dt).clamp(-p.max_yaw_rate, p.max_yaw_rate);
+        r.yaw_rate = (previous_rate + yaw_acceleration * dt)
+            .clamp(-p.max_yaw_rate_radps, p.max_yaw_rate_radps);
         r.yaw += previous_rate * dt + 0.5 * yaw_acceleration * dt * dt;
         &self.reference
     }
@@ -141,12 +197,12 @@ mod tests {
 
     fn params() -> BasePlannerParams {
         BasePlannerParams {
-            max_acceleration: Vector2::new(1.0, 0.8),
-            max_velocity: Vector2::new(1.0, 0.5),
-            k_b: BasePlannerParams::paper_k_b(1.0, 1.0),
-            velocity_band: 10.0,
-            max_yaw_acceleration: 2.0,
-            max_yaw_rate: 1.5,
+            max_acceleration_mps2: [1.0, 0.8],
+            max_velocity_mps: [1.0, 0.5],
+            k_b: 0.0,
+            velocity_band_mps: 10.0,
+            max_yaw_acceleration_radps2: 2.0,
+            max_yaw_rate_radps: 1.5,
         }
     }
 
@@ -227,7 +283,7 @@ mod tests {
     #[test]
     fn the_reference_stays_within_the_band_around_the_estimate() {
         let mut p = params();
-        p.velocity_band = 0.1;
+        p.velocity_band_mps = 0.1;
         let mut planner = BasePlanner::new(p, Vector2::zeros(), 0.0);
         let mut input = tracking(Vector2::new(1.0, 0.0));
         input.estimated = Some(Vector2::new(0.0, -0.4));

@@ -90,8 +90,10 @@ impl Segment {
     }
 }
 
-/// The crop box ahead of the robot, in B.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The crop box ahead of the robot, in B; in the configuration `crop_m = [x from, x to, |y| up
+/// to, z from, z to]`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(from = "[f64; 5]", into = "[f64; 5]")]
 pub struct CropBox {
     /// Nearest x kept [m].
     pub x_min_m: f64,
@@ -105,6 +107,18 @@ pub struct CropBox {
     pub z_max_m: f64,
 }
 
+impl From<[f64; 5]> for CropBox {
+    fn from([x_min_m, x_max_m, half_width_m, z_min_m, z_max_m]: [f64; 5]) -> Self {
+        Self { x_min_m, x_max_m, half_width_m, z_min_m, z_max_m }
+    }
+}
+
+impl From<CropBox> for [f64; 5] {
+    fn from(c: CropBox) -> Self {
+        [c.x_min_m, c.x_max_m, c.half_width_m, c.z_min_m, c.z_max_m]
+    }
+}
+
 impl CropBox {
     /// Whether `p` (in B) lies inside, bounds included.
     pub fn contains(&self, p: &Vector3<f64>) -> bool {
@@ -114,25 +128,47 @@ impl CropBox {
     }
 }
 
-/// Parameters of the barrier and of the cloud processing.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Parameters of the barrier and of the cloud processing: the follower configuration's `[cbf]`
+/// table. a_max, the braking deceleration H assumes, is the planner's (x axis), given to
+/// [`Cbf::new`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CbfParams {
+    /// Filter the base acceleration through the barrier.
+    pub enabled: bool,
     /// α, the barrier's class-K gain [1/s].
     pub alpha: f64,
     /// T_h, the look-ahead time before braking [s].
     pub horizon_s: f64,
     /// δ_CBF, the distance to keep from the leader [m].
     pub margin_m: f64,
-    /// a_max, the braking deceleration H assumes, also the caller's clamp [m/s²].
-    pub max_acceleration: f64,
     /// Where obstacles are looked for (B).
-    pub crop: CropBox,
-    /// Half extents of the box around B's origin whose points are the trunk's own [m].
-    pub trunk_half_extents_m: Vector3<f64>,
+    pub crop_m: CropBox,
+    /// Half extents of the box around B's origin whose points are the robot's own (trunk and
+    /// legs: the LiDAR sees the front legs) [m].
+    pub trunk_half_extents_m: [f64; 3],
+    /// The rod's segment in B, mount then far end (`[]` without a rod) [m].
+    pub rod_m: Vec<[f64; 3]>,
     /// Points this close to the rod's axis are the rod's or the hand's [m].
     pub rod_radius_m: f64,
-    /// A cloud older than this is stale [s].
+    /// A cloud older than this is stale: its obstacle still stands [s].
     pub stale_after_s: f64,
+}
+
+impl Default for CbfParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            alpha: 500.0,
+            horizon_s: 0.5,
+            margin_m: 0.3,
+            crop_m: CropBox::from([0.1, 2.0, 0.6, -0.25, 0.5]),
+            trunk_half_extents_m: [0.25, 0.2, 0.3],
+            rod_m: Vec::new(),
+            rod_radius_m: 0.08,
+            stale_after_s: 0.5,
+        }
+    }
 }
 
 /// A CBF parameter the barrier is meaningless with.
@@ -150,22 +186,11 @@ pub struct InvalidCbfParam {
 impl CbfParams {
     /// Rejects parameters the barrier is meaningless with, naming the field.
     pub fn validate(&self) -> Result<(), InvalidCbfParam> {
-        let check = |ok: bool, field: &'static str, rule: &'static str, value: f64| {
-            if ok { Ok(()) } else { Err(InvalidCbfParam { field, rule, value }) }
-        };
-        let positive = |v: f64| v.is_finite() && v > 0.0;
-        let non_negative = |v: f64| v.is_finite() && v >= 0.0;
-        let c = &self.crop;
+        let c = &self.crop_m;
         check(positive(self.alpha), "alpha", "positive", self.alpha)?;
         // T_h > 0 keeps L_gH < 0 at rest, where the closed form divides by it.
         check(positive(self.horizon_s), "horizon_s", "positive", self.horizon_s)?;
         check(non_negative(self.margin_m), "margin_m", "non-negative", self.margin_m)?;
-        check(
-            positive(self.max_acceleration),
-            "max_acceleration",
-            "positive",
-            self.max_acceleration,
-        )?;
         check(c.x_min_m.is_finite(), "crop.x_min_m", "finite", c.x_min_m)?;
         check(
             c.x_max_m.is_finite() && c.x_max_m > c.x_min_m,
@@ -186,8 +211,41 @@ impl CbfParams {
             check(non_negative(*v), field, "non-negative", *v)?;
         }
         check(non_negative(self.rod_radius_m), "rod_radius_m", "non-negative", self.rod_radius_m)?;
+        check(
+            matches!(self.rod_m.len(), 0 | 2) && self.rod_m.iter().flatten().all(|x| x.is_finite()),
+            "rod_m",
+            "[] or two finite points (mount, far end); the count given is",
+            self.rod_m.len() as f64,
+        )?;
         check(positive(self.stale_after_s), "stale_after_s", "positive", self.stale_after_s)
     }
+
+    /// The rod's segment in B, if one is configured.
+    pub fn rod(&self) -> Option<Segment> {
+        match self.rod_m.as_slice() {
+            [start, end] => {
+                Some(Segment { start: Vector3::from(*start), end: Vector3::from(*end) })
+            }
+            _ => None,
+        }
+    }
+}
+
+fn check(
+    ok: bool,
+    field: &'static str,
+    rule: &'static str,
+    value: f64,
+) -> Result<(), InvalidCbfParam> {
+    if ok { Ok(()) } else { Err(InvalidCbfParam { field, rule, value }) }
+}
+
+fn positive(v: f64) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+fn non_negative(v: f64) -> bool {
+    v.is_finite() && v >= 0.0
 }
 
 /// The barrier and its Lie derivatives at one state (Eq. H and lyapunov_values).
@@ -205,8 +263,7 @@ pub struct Barrier {
 
 impl Barrier {
     /// The barrier at distance `distance_m` = −r_b from the obstacle, approaching at `v_b`.
-    pub fn new(params: &CbfParams, distance_m: f64, v_b: f64) -> Self {
-        let a_max = params.max_acceleration;
+    pub fn new(params: &CbfParams, a_max: f64, distance_m: f64, v_b: f64) -> Self {
         let h = distance_m - params.margin_m - params.horizon_s * v_b - 0.5 * v_b * v_b / a_max;
         let lf_h = -v_b;
         let lg_h = -params.horizon_s - v_b / a_max;
@@ -387,15 +444,18 @@ impl Capsule {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cbf {
     params: CbfParams,
+    max_acceleration: f64,
     obstacle: Option<Obstacle>,
     last_cloud_s: Option<f64>,
 }
 
 impl Cbf {
-    /// A filter that has seen no cloud yet (no obstacle, stale).
-    pub fn new(params: CbfParams) -> Result<Self, InvalidCbfParam> {
+    /// A filter that has seen no cloud yet (no obstacle, stale), braking at most at
+    /// `max_acceleration` (a_max, also the caller's clamp) [m/s²].
+    pub fn new(params: CbfParams, max_acceleration: f64) -> Result<Self, InvalidCbfParam> {
         params.validate()?;
-        Ok(Self { params, obstacle: None, last_cloud_s: None })
+        check(positive(max_acceleration), "max_acceleration", "positive", max_acceleration)?;
+        Ok(Self { params, max_acceleration, obstacle: None, last_cloud_s: None })
     }
 
     /// The parameters.
@@ -429,8 +489,8 @@ impl Cbf {
             return None;
         }
         let p = &self.params;
-        let crop = &p.crop;
-        let trunk = &p.trunk_half_extents_m;
+        let crop = &p.crop_m;
+        let trunk = Vector3::from(p.trunk_half_extents_m);
         let rod = rod.map(|segment| Capsule::new(&segment, p.rod_radius_m));
         let r = lidar_in_base.rotation.to_rotation_matrix().into_inner();
         let t = lidar_in_base.translation.vector;
@@ -518,9 +578,9 @@ impl Cbf {
             obstacle.direction_world
         };
         let v_b = base_velocity_xy_world.dot(&direction);
-        let barrier = Barrier::new(&self.params, distance_m, v_b);
-        let correction = barrier
-            .correction(nominal_acceleration_world.dot(&direction), self.params.max_acceleration);
+        let barrier = Barrier::new(&self.params, self.max_acceleration, distance_m, v_b);
+        let correction =
+            barrier.correction(nominal_acceleration_world.dot(&direction), self.max_acceleration);
         CbfOutput {
             acceleration: nominal_acceleration_world + direction * correction,
             correction,
@@ -541,15 +601,18 @@ mod tests {
     use nalgebra::{Quaternion, Translation3, UnitQuaternion};
     use proptest::prelude::*;
 
-    /// The follower's configured CBF (the file's figures) with a_max = 1 m/s².
+    /// The follower's configured CBF (the file's figures).
     fn params() -> CbfParams {
-        crate::config::FollowerConfig::default().cbf_params(1.0)
+        CbfParams::default()
     }
+
+    /// a_max [m/s²].
+    const A_MAX: f64 = 1.0;
 
     const NONE: Option<Segment> = None;
 
     fn cbf() -> Cbf {
-        Cbf::new(params()).expect("the defaults are valid")
+        Cbf::new(params(), A_MAX).expect("the defaults are valid")
     }
 
     /// B's pose in the world: standing at (x, y), 0.3 m high, heading `yaw`.
@@ -580,16 +643,16 @@ mod tests {
     fn the_barrier_matches_values_worked_by_hand() {
         let p = params();
         // At rest exactly δ = 0.3 m away: H = 0.3 − 0.3 − 0 − 0 = 0, on the boundary.
-        let b = Barrier::new(&p, 0.3, 0.0);
+        let b = Barrier::new(&p, A_MAX, 0.3, 0.0);
         assert_eq!((b.h, b.lf_h, b.lg_h, b.gamma), (0.0, 0.0, -0.5, 0.0));
         // Approaching at 1 m/s from 1.3 m: H = 1.3 − 0.3 − 0.5·1 − ½·1²/1 = 0: 0.5 m coasting for
         // T_h and 0.5 m braking at 1 m/s² end exactly at the margin.
-        assert!(Barrier::new(&p, 1.3, 1.0).h.abs() < 1e-15);
-        assert!(Barrier::new(&p, 1.3 + 1e-9, 1.0).h > 0.0);
-        assert!(Barrier::new(&p, 1.3 - 1e-9, 1.0).h < 0.0);
+        assert!(Barrier::new(&p, A_MAX, 1.3, 1.0).h.abs() < 1e-15);
+        assert!(Barrier::new(&p, A_MAX, 1.3 + 1e-9, 1.0).h > 0.0);
+        assert!(Barrier::new(&p, A_MAX, 1.3 - 1e-9, 1.0).h < 0.0);
         // 0.6 m, approaching at 0.5 m/s: H = 0.6 − 0.3 − 0.25 − 0.125 = −0.075, L_fH = −0.5,
         // L_gH = −0.5 − 0.5 = −1, Γ = −0.5 + 500·(−0.075) = −38, so a_b* = −Γ/L_gH = −38.
-        let b = Barrier::new(&p, 0.6, 0.5);
+        let b = Barrier::new(&p, A_MAX, 0.6, 0.5);
         assert!((b.h + 0.075).abs() < 1e-15 && b.lf_h == -0.5 && b.lg_h == -1.0);
         assert!((b.gamma + 38.0).abs() < 1e-12);
         assert!((b.correction(0.0, 1.0) + 38.0).abs() < 1e-12);
@@ -614,8 +677,8 @@ mod tests {
     #[test]
     fn a_slow_follower_far_behind_is_left_alone() {
         let mut params = params();
-        params.crop.x_max_m = 6.0;
-        let mut cbf = Cbf::new(params).unwrap();
+        params.crop_m.x_max_m = 6.0;
+        let mut cbf = Cbf::new(params, A_MAX).unwrap();
         let base = pose(0.0, 0.0, 0.0);
         cbf.observe(0.0, &[[5.0, 0.0, 0.0]], &Isometry3::identity(), &base, NONE).unwrap();
         let nominal = Vector2::new(0.4, -0.2);
@@ -735,7 +798,7 @@ mod tests {
         let (qx, qz) = (f64::from(q[0]), f64::from(q[2]));
         let in_base = Vector3::new(c * qx + s * qz + 0.28945, 0.25, -s * qx + c * qz - 0.046825);
         // Backwards and up in the LiDAR frame is ahead of the trunk, inside the crop.
-        assert!(params().crop.contains(&in_base), "{in_base}");
+        assert!(params().crop_m.contains(&in_base), "{in_base}");
         let base = pose(0.0, 0.0, 0.0);
         let mut cbf = cbf();
         let stats = cbf.observe(0.0, &[q], &lidar, &base, NONE).unwrap();
@@ -777,7 +840,7 @@ mod tests {
             let dir = Vector3::new(phi.sin() * theta.cos(), phi.sin() * theta.sin(), phi.cos());
             push(&mut cloud, rod.end + dir * (0.07 * (k % 7.0 + 1.0) / 7.0));
         }
-        let h = params().trunk_half_extents_m;
+        let h = Vector3::from(params().trunk_half_extents_m);
         for i in 0..=10 {
             for j in 0..=6 {
                 for k in 0..=4 {
@@ -825,7 +888,7 @@ mod tests {
 
     #[test]
     fn the_coarse_mask_has_bit_i_set_exactly_for_point_i_inside() {
-        let coarse = CoarseCrop::new(&Isometry3::identity(), &params().crop);
+        let coarse = CoarseCrop::new(&Isometry3::identity(), &params().crop_m);
         let (inside, outside) = ([1.0f32, 0.0, 0.0], [-1.0f32, 0.0, 0.0]);
         for word in 0..8 {
             for pattern in 0u64..256 {
@@ -858,12 +921,12 @@ mod tests {
             ("alpha", |p| p.alpha = 0.0),
             ("horizon_s", |p| p.horizon_s = f64::NAN),
             ("margin_m", |p| p.margin_m = -0.1),
-            ("max_acceleration", |p| p.max_acceleration = -1.0),
-            ("crop.x_max_m", |p| p.crop.x_max_m = 0.05),
-            ("crop.half_width_m", |p| p.crop.half_width_m = 0.0),
-            ("crop.z_min_m", |p| p.crop.z_min_m = f64::NEG_INFINITY),
-            ("crop.z_max_m", |p| p.crop.z_max_m = -0.3),
-            ("trunk_half_extents_m.y", |p| p.trunk_half_extents_m.y = -0.1),
+            ("crop.x_max_m", |p| p.crop_m.x_max_m = 0.05),
+            ("crop.half_width_m", |p| p.crop_m.half_width_m = 0.0),
+            ("crop.z_min_m", |p| p.crop_m.z_min_m = f64::NEG_INFINITY),
+            ("crop.z_max_m", |p| p.crop_m.z_max_m = -0.3),
+            ("trunk_half_extents_m.y", |p| p.trunk_half_extents_m[1] = -0.1),
+            ("rod_m", |p| p.rod_m = vec![[0.0; 3]]),
             ("rod_radius_m", |p| p.rod_radius_m = f64::INFINITY),
             ("stale_after_s", |p| p.stale_after_s = 0.0),
         ];
@@ -873,8 +936,10 @@ mod tests {
             let err = p.validate().unwrap_err();
             assert_eq!(err.field, field, "{err}");
             assert!(err.to_string().starts_with(&format!("cbf.{field} must be ")), "{err}");
-            assert!(Cbf::new(p).is_err());
+            assert!(Cbf::new(p, A_MAX).is_err());
         }
+        let err = Cbf::new(params(), -1.0).unwrap_err();
+        assert_eq!(err.field, "max_acceleration", "{err}");
     }
 
     /// A point somewhere in the default crop and outside the trunk box.
@@ -908,9 +973,9 @@ mod tests {
             let seen = base * Point3::new(f64::from(point[0]), f64::from(point[1]), f64::from(point[2]));
             let distance = (seen.coords.xy() - xy(&base)).norm();
             let v_b = velocity.dot(&out.direction);
-            let h = distance - p.margin_m - p.horizon_s * v_b - 0.5 * v_b * v_b / p.max_acceleration;
+            let h = distance - p.margin_m - p.horizon_s * v_b - 0.5 * v_b * v_b / A_MAX;
             prop_assert!((out.h - h).abs() < 1e-9, "{} vs {h}", out.h);
-            let (lf_h, lg_h) = (-v_b, -p.horizon_s - v_b / p.max_acceleration);
+            let (lf_h, lg_h) = (-v_b, -p.horizon_s - v_b / A_MAX);
             let constraint = |a: Vector2<f64>| lf_h + lg_h * a.dot(&out.direction) + p.alpha * out.h;
             if lg_h < 0.0 {
                 prop_assert!(constraint(out.acceleration) >= -1e-9, "{}", constraint(out.acceleration));
@@ -963,7 +1028,7 @@ mod tests {
             prop_assume!(out.distance_m > 1e-6);
             prop_assert!((out.direction - o).norm() < 1e-9);
             let p = params();
-            let lg_h = -p.horizon_s + speed / p.max_acceleration;
+            let lg_h = -p.horizon_s + speed / A_MAX;
             prop_assert!(lg_h >= 0.0 && out.correction <= 0.0);
             let along = out.acceleration.dot(&o);
             // L_fH = −v_b = speed.
@@ -971,7 +1036,7 @@ mod tests {
             if gamma_nominal >= 0.0 {
                 prop_assert!(out.acceleration == nominal);
             } else {
-                prop_assert!((along - nominal.dot(&o).min(-p.max_acceleration)).abs() < 1e-12);
+                prop_assert!((along - nominal.dot(&o).min(-A_MAX)).abs() < 1e-12);
             }
             // Never towards the leader unless the nominal itself is, and constraint-free.
             prop_assert!(along <= nominal.dot(&o) + 1e-12);
@@ -987,14 +1052,14 @@ mod tests {
             let dt: f64 = 1e-4;
             let (mut travelled, mut speed, mut t) = (0.0, v, 0.0);
             while speed > 0.0 {
-                let a = if t < p.horizon_s { 0.0 } else { -p.max_acceleration };
-                let step = if a < 0.0 { dt.min(speed / p.max_acceleration) } else { dt.min(p.horizon_s - t).max(1e-15) };
+                let a = if t < p.horizon_s { 0.0 } else { -A_MAX };
+                let step = if a < 0.0 { dt.min(speed / A_MAX) } else { dt.min(p.horizon_s - t).max(1e-15) };
                 travelled += speed * step + 0.5 * a * step * step;
                 speed += a * step;
                 t += step;
             }
             let left = distance - travelled - p.margin_m;
-            let h = Barrier::new(&p, distance, v).h;
+            let h = Barrier::new(&p, A_MAX, distance, v).h;
             prop_assert!((h - left).abs() < 1e-9, "{h} vs {left}");
         }
 
@@ -1004,7 +1069,7 @@ mod tests {
         ) {
             // Points within 2 cm of the crop's faces (in B), seen by the pitched Go2 LiDAR.
             let p = params();
-            let c = p.crop;
+            let c = p.crop_m;
             let lidar = Isometry3::from_parts(
                 Translation3::new(0.28945, 0.0, -0.046825),
                 UnitQuaternion::from_quaternion(Quaternion::new(0.1313159683, 0.0, 0.9913405653, 0.0)),
@@ -1044,10 +1109,10 @@ mod tests {
             let cbf = seeing(&cloud, &base, rod);
             // Brute force with the public geometry: yaw alone leaves B's xy distances as they are.
             let kept = cloud.iter().map(|q| Vector3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]))).filter(|q| {
-                let h = &p.trunk_half_extents_m;
+                let h = Vector3::from(p.trunk_half_extents_m);
                 let on_trunk = q.x.abs() <= h.x && q.y.abs() <= h.y && q.z.abs() <= h.z;
                 let on_rod = rod.is_some_and(|r| r.distance_squared(q) <= p.rod_radius_m * p.rod_radius_m);
-                p.crop.contains(q) && !on_trunk && !on_rod
+                p.crop_m.contains(q) && !on_trunk && !on_rod
             });
             let nearest = kept.map(|q| q.xy().norm()).fold(None, |best: Option<f64>, d| Some(best.map_or(d, |b| b.min(d))));
             let out = cbf.filter(0.0, xy(&base), Vector2::zeros(), Vector2::zeros());

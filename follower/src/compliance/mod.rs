@@ -6,13 +6,9 @@ pub mod admittance;
 pub mod base_planner;
 pub mod cbf;
 
-use crate::compliance::admittance::{
-    AdmittanceLaw, AdmittanceParams, OverloadGuard, OverloadParams,
-};
-use crate::compliance::base_planner::{
-    BasePlanner, BasePlannerParams, BaseReference, PlannerInput,
-};
-use crate::compliance::cbf::{Cbf, CbfOutput, CloudStats, Segment};
+use crate::compliance::admittance::{AdmittanceLaw, OverloadGuard};
+use crate::compliance::base_planner::{BasePlanner, BaseReference, PlannerInput};
+use crate::compliance::cbf::{Cbf, CbfOutput, CloudStats, InvalidCbfParam, Segment};
 use crate::config::{ConfigError, FollowerConfig};
 use crate::estimation::BaseEstimate;
 use crate::estimation::filters::{Butterworth2, CutoffError};
@@ -50,6 +46,9 @@ pub enum ComplianceError {
     /// A parameter is out of range.
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A CBF parameter is out of range.
+    #[error(transparent)]
+    Cbf(#[from] InvalidCbfParam),
     /// The normal-force filter's cutoff is not usable.
     #[error("filters: {0}")]
     Filter(#[from] CutoffError),
@@ -81,49 +80,18 @@ impl Compliance {
         config: &FollowerConfig,
         lidar_in_base: Isometry3<f64>,
     ) -> Result<Self, ComplianceError> {
-        let p = &config.planner;
-        let k_b = if p.k_b > 0.0 {
-            p.k_b
-        } else {
-            BasePlannerParams::paper_k_b(p.max_acceleration_mps2[0], p.max_velocity_mps[0])
-        };
-        let planner = BasePlanner::new(
-            BasePlannerParams {
-                max_acceleration: Vector2::from(p.max_acceleration_mps2),
-                max_velocity: Vector2::from(p.max_velocity_mps),
-                k_b,
-                velocity_band: p.velocity_band_mps,
-                max_yaw_acceleration: p.max_yaw_acceleration_radps2,
-                max_yaw_rate: p.max_yaw_rate_radps,
-            },
-            Vector2::zeros(),
-            0.0,
-        );
-        let a = &config.admittance;
+        let a_max = config.planner.max_acceleration();
+        let admittance = &config.admittance;
         Ok(Self {
-            admittance: AdmittanceLaw {
-                params: AdmittanceParams {
-                    max_acceleration: Vector2::from(p.max_acceleration_mps2),
-                    friction: config.ground.friction,
-                    dead_band_n: a.dead_band_n,
-                    min_max_force_n: a.min_max_force_n,
-                },
-            },
-            admittance_enabled: a.enabled,
-            overload: OverloadGuard::new(OverloadParams {
-                after_s: a.overload_after_s,
-                release_s: a.overload_release_s,
-            }),
+            admittance: AdmittanceLaw::new(*admittance, a_max, config.ground.friction),
+            admittance_enabled: admittance.enabled,
+            overload: OverloadGuard::new(admittance),
             normal_filter: Butterworth2::new(OVERLOAD_NORMAL_CUTOFF_HZ, config.control.rate_hz)?,
-            cbf: Cbf::new(config.cbf_params(p.max_acceleration_mps2[0]))
-                .map_err(|e| ConfigError::Invalid { key: "cbf", problem: e.to_string() })?,
+            cbf: Cbf::new(config.cbf.clone(), a_max.x)?,
             cbf_enabled: config.cbf.enabled,
             lidar_in_base,
-            rod: match config.cbf.rod_m.as_slice() {
-                [start, end] => Some(Segment { start: (*start).into(), end: (*end).into() }),
-                _ => None,
-            },
-            planner,
+            rod: config.cbf.rod(),
+            planner: BasePlanner::new(config.planner, Vector2::zeros(), 0.0),
             command_timeout_s: config.control.command_timeout_s,
             compliant_after_s: config.gait.start_after_s,
             started: false,

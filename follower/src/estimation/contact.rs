@@ -27,6 +27,7 @@
 //! weighted mean, leaving the phase prediction alone when both are; a non-finite progress is
 //! taken as mid-phase (c = ½), so the prediction is the bare schedule.
 
+use crate::config::{ConfigError, check, positive};
 use serde::{Deserialize, Serialize};
 use tandem_shared::robot::LEG_COUNT;
 
@@ -61,13 +62,14 @@ impl Default for ContactParams {
     fn default() -> Self {
         Self {
             phase_std: 0.05,
-            height_mean_m: 0.0,
+            // A foot within 2 cm of the ground is likely down.
+            height_mean_m: 0.02,
             height_std_m: 0.025,
             force_mean_n: 20.0,
             force_std_n: 10.0,
-            // Weights 1 : 1 : 2 (inverse variances). On the ground P_z is only ½ (a foot at
-            // z = 0 is as likely touching as hovering), so: a loaded low foot in mid-swing
-            // fuses to (½·1 + 2)/4 ≥ ½, a contact (an early touchdown from
+            // Weights 1 : 1 : 2 (inverse variances). On the ground P_z is Φ(0.8) ≈ 0.79 and
+            // never below ½ there, so: a loaded low foot in mid-swing fuses to at least
+            // (½·1 + 2)/4 ≥ ½, a contact (an early touchdown from
             // `early_touchdown_after` on), because the force weighs at least as much as the
             // phase; an unloaded high foot in mid-stance fuses to 1/4 < ½, a
             // lost contact, because the phase weighs less than height and force together.
@@ -77,6 +79,32 @@ impl Default for ContactParams {
             threshold: 0.5,
             early_touchdown_after: 0.6,
         }
+    }
+}
+
+impl ContactParams {
+    /// Checks each spread, variance and threshold, naming the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (x, key) in [
+            (self.phase_std, "contact.phase_std"),
+            (self.height_std_m, "contact.height_std_m"),
+            (self.force_std_n, "contact.force_std_n"),
+            (self.phase_model_variance, "contact.phase_model_variance"),
+            (self.height_measurement_variance, "contact.height_measurement_variance"),
+            (self.force_measurement_variance, "contact.force_measurement_variance"),
+        ] {
+            check(positive(x), key, "expected > 0")?;
+        }
+        check(
+            self.threshold > 0.0 && self.threshold < 1.0,
+            "contact.threshold",
+            "expected in (0, 1)",
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.early_touchdown_after),
+            "contact.early_touchdown_after",
+            "expected in [0, 1]",
+        )
     }
 }
 
@@ -358,9 +386,10 @@ mod tests {
     #[test]
     fn mid_stance_on_the_ground_and_loaded_is_contact() {
         let params = ContactParams::default();
-        // P_φ = 1, P_f = 1 to rounding, P_z = ½ exactly at the ground.
+        // P_φ = 1, P_f = 1 to rounding, P_z = Φ(μ_z / σ_z) at the ground.
         let p = probability(params, leg(true, 0.5, 0.0, 1e4));
-        assert!((p - fused(&params, 1.0, 0.5, 1.0)).abs() < 1e-15, "{p}");
+        let on_ground = gaussian_cdf(params.height_mean_m / params.height_std_m);
+        assert!((p - fused(&params, 1.0, on_ground, 1.0)).abs() < 1e-15, "{p}");
         assert!(p > 0.85);
         // A foot the estimate puts slightly into the ground is certain.
         assert!((probability(params, leg(true, 0.5, -0.2, 1e4)) - 1.0).abs() < 1e-15);
@@ -376,7 +405,8 @@ mod tests {
     fn mid_swing_high_and_unloaded_is_no_contact() {
         let params = ContactParams::default();
         let p = probability(params, leg(false, 0.5, 0.1, 0.0));
-        let expected = fused(&params, 0.0, gaussian_cdf(-0.1 / 0.025), gaussian_cdf(-2.0));
+        let height = gaussian_cdf((params.height_mean_m - 0.1) / params.height_std_m);
+        let expected = fused(&params, 0.0, height, gaussian_cdf(-2.0));
         assert!((p - expected).abs() < 1e-15 && p < 0.02, "{p}");
         let est = *ContactDetector::new(params).update(&[leg(false, 0.5, 0.1, 0.0); 4]);
         assert_eq!(est.contact, [false; 4]);
@@ -426,7 +456,7 @@ mod tests {
         let p = probability(params, leg(true, 0.3, 0.01, f64::NAN));
         let (wp, wz) =
             (1.0 / params.phase_model_variance, 1.0 / params.height_measurement_variance);
-        let z = gaussian_cdf(-0.01 / params.height_std_m);
+        let z = gaussian_cdf((params.height_mean_m - 0.01) / params.height_std_m);
         let expected = (wp * phase_probability(true, 0.3, std) + wz * z) / (wp + wz);
         assert!((p - expected).abs() < 1e-15);
         // No usable progress and no measurements: the bare schedule.

@@ -38,6 +38,7 @@
 
 use std::fmt;
 
+use crate::config::{ConfigError, check, positive};
 use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use tandem_shared::robot::LEG_COUNT;
@@ -115,6 +116,23 @@ impl Default for EstimatorParams {
             swing_noise_scale: 1e4,
             ground_height: 0.0,
         }
+    }
+}
+
+impl EstimatorParams {
+    /// Checks each noise, naming the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (x, key) in [
+            (self.process_noise_position, "estimator.process_noise_position"),
+            (self.process_noise_velocity, "estimator.process_noise_velocity"),
+            (self.process_noise_foot, "estimator.process_noise_foot"),
+            (self.sensor_noise_foot_position, "estimator.sensor_noise_foot_position"),
+            (self.sensor_noise_foot_velocity, "estimator.sensor_noise_foot_velocity"),
+            (self.sensor_noise_foot_height, "estimator.sensor_noise_foot_height"),
+        ] {
+            check(positive(x), key, "expected > 0")?;
+        }
+        check(self.swing_noise_scale >= 1.0, "estimator.swing_noise_scale", "expected ≥ 1")
     }
 }
 

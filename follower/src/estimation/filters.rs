@@ -6,6 +6,39 @@
 //! b = [K², 2K², K²] / n and a = [1, 2(K² − 1) / n, (1 − √2 K + K²) / n], n = 1 + √2 K + K².
 //! Realised in transposed direct form II over N channels in fixed arrays: no allocation.
 
+use crate::config::{ConfigError, check, non_negative};
+
+/// The follower configuration's `[filters]` table: a Butterworth cutoff per joint signal, 0
+/// leaving the signal unfiltered.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointFilterParams {
+    /// Joint angles [Hz].
+    pub joint_position_hz: f64,
+    /// Joint rates [Hz].
+    pub joint_velocity_hz: f64,
+    /// Motor torques [Hz].
+    pub joint_torque_hz: f64,
+}
+
+impl JointFilterParams {
+    /// Rejects a cutoff a filter sampled at `rate_hz` cannot have, naming the key.
+    pub fn validate(&self, rate_hz: f64) -> Result<(), ConfigError> {
+        for (hz, key) in [
+            (self.joint_position_hz, "filters.joint_position_hz"),
+            (self.joint_velocity_hz, "filters.joint_velocity_hz"),
+            (self.joint_torque_hz, "filters.joint_torque_hz"),
+        ] {
+            check(
+                non_negative(hz) && hz < 0.5 * rate_hz,
+                key,
+                "expected 0 (off) or a cutoff below half the control rate",
+            )?;
+        }
+        Ok(())
+    }
+}
+
 /// Why a filter cannot be built.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[error(

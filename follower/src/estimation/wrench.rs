@@ -36,7 +36,7 @@ pub fn external_wrench(
 /// How the estimator runs: the follower configuration's `[wrench]` table, as is.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct WrenchSettings {
+pub struct WrenchParams {
     /// Include M(q)ν̇ (ν̇ by backward difference); false is the paper's form.
     pub inertial_terms: bool,
     /// Butterworth cutoff on the base wrench [Hz]; 0: unfiltered.
@@ -46,7 +46,7 @@ pub struct WrenchSettings {
     pub tare: bool,
 }
 
-impl Default for WrenchSettings {
+impl Default for WrenchParams {
     /// With the inertial term, a 3 Hz low-pass and the tare (docs/decisions.md, Wrench
     /// estimator inertial term and Wrench estimator filtering).
     fn default() -> Self {
@@ -54,7 +54,7 @@ impl Default for WrenchSettings {
     }
 }
 
-impl WrenchSettings {
+impl WrenchParams {
     /// Rejects a cutoff the low-pass cannot have at a tick rate of `rate_hz`.
     pub fn validate(&self, rate_hz: f64) -> Result<(), ConfigError> {
         let c = self.cutoff_hz;
@@ -87,7 +87,7 @@ pub struct WrenchEstimate {
 /// error is fixed).
 #[derive(Debug, Clone)]
 pub struct WrenchEstimator {
-    settings: WrenchSettings,
+    settings: WrenchParams,
     filter: Option<Butterworth2<6>>,
     previous_nu: Option<Vector18>,
     tare_sum: Vector6<f64>,
@@ -98,7 +98,7 @@ pub struct WrenchEstimator {
 
 impl WrenchEstimator {
     /// An estimator updated at `rate_hz`.
-    pub fn new(settings: WrenchSettings, rate_hz: f64) -> Result<Self, CutoffError> {
+    pub fn new(settings: WrenchParams, rate_hz: f64) -> Result<Self, CutoffError> {
         let filter = if settings.cutoff_hz > 0.0 {
             Some(Butterworth2::new(settings.cutoff_hz, rate_hz)?)
         } else {

@@ -7,6 +7,7 @@
 //! velocity, the second the capture point scaled by k_cp. The offset is clamped to the leg's
 //! horizontal reach, and the clamp is reported: Algorithm 1 slows the gait when it binds.
 
+use crate::config::{ConfigError, check, non_negative, positive};
 use nalgebra::{Vector2, Vector3};
 
 /// A touchdown target.
@@ -50,25 +51,38 @@ pub struct FootstepInput {
     pub ground_height: f64,
 }
 
-/// Parameters of the footstep rule.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Parameters of the footstep rule: the follower configuration's `[footstep]` table.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct FootstepParams {
     /// Capture-point gain k_cp.
     pub k_cp: f64,
     /// Largest horizontal offset from the hip the leg can reach [m].
     pub reach_m: f64,
-    /// ‖g‖ [m/s²].
-    pub gravity: f64,
 }
 
-/// The touchdown target of the paper's footstep rule.
-pub fn plan(input: &FootstepInput, params: &FootstepParams) -> Footstep {
+impl Default for FootstepParams {
+    fn default() -> Self {
+        Self { k_cp: 1.0, reach_m: 0.2 }
+    }
+}
+
+impl FootstepParams {
+    /// Checks the gain and reach, naming the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(non_negative(self.k_cp), "footstep.k_cp", "expected ≥ 0")?;
+        check(positive(self.reach_m), "footstep.reach_m", "expected > 0")
+    }
+}
+
+/// The touchdown target of the paper's footstep rule under gravity ‖g‖ = `gravity` [m/s²].
+pub fn plan(input: &FootstepInput, params: &FootstepParams, gravity: f64) -> Footstep {
     let hip_height = input.hip_at_touchdown.z - input.ground_height;
     let raibert = input.hip_velocity * (0.5 * input.stance_fraction * input.period_s);
     let capture = capture_point_offset(
         params.k_cp,
         hip_height,
-        params.gravity,
+        gravity,
         input.base_velocity,
         input.desired_velocity,
     );
@@ -105,12 +119,12 @@ mod tests {
         }
     }
 
-    const PARAMS: FootstepParams = FootstepParams { k_cp: 0.5, reach_m: 0.15, gravity: 9.81 };
+    const PARAMS: FootstepParams = FootstepParams { k_cp: 0.5, reach_m: 0.15 };
 
     #[test]
     fn at_the_desired_speed_it_is_raibert_stepping() {
         let v = Vector2::new(0.4, -0.1);
-        let step = plan(&input(v, v), &PARAMS);
+        let step = plan(&input(v, v), &PARAMS, 9.81);
         // Symmetric stepping: half the distance the hip travels during one stance.
         assert!((step.offset - v * 0.5 * 0.5 * 0.4).norm() < 1e-15);
         assert_eq!(step.position.z, 0.0);
@@ -120,8 +134,8 @@ mod tests {
     #[test]
     fn running_faster_than_desired_steps_further_out_by_the_capture_point() {
         let v = Vector2::new(0.6, 0.0);
-        let slow = plan(&input(v, v), &PARAMS);
-        let fast = plan(&input(v, Vector2::new(0.2, 0.0)), &PARAMS);
+        let slow = plan(&input(v, v), &PARAMS, 9.81);
+        let fast = plan(&input(v, Vector2::new(0.2, 0.0)), &PARAMS, 9.81);
         let extra = fast.offset - slow.offset;
         let expected = 0.5 * (0.28f64 / 9.81).sqrt() * 0.4;
         assert!((extra.x - expected).abs() < 1e-15 && extra.y.abs() < 1e-15);
@@ -130,7 +144,7 @@ mod tests {
     #[test]
     fn the_reach_clamp_keeps_the_direction_and_says_so() {
         let v = Vector2::new(3.0, 4.0);
-        let step = plan(&input(v, Vector2::zeros()), &PARAMS);
+        let step = plan(&input(v, Vector2::zeros()), &PARAMS, 9.81);
         assert!(step.reach_limited);
         assert!((step.offset.norm() - 0.15).abs() < 1e-15);
         assert!((step.offset.normalize() - v.normalize()).norm() < 1e-12);

@@ -8,6 +8,7 @@
 //! Stand → trot starts at once at phase 0 (one diagonal lifts); trot → stand waits for the next
 //! touchdown of the swinging pair, so no foot is put down early.
 
+use crate::config::{ConfigError, check, non_negative};
 use tandem_shared::robot::{LEG_COUNT, Leg};
 
 /// Gait patterns (`gait.mode` in the configuration: `"stand"` or `"trot"`).
@@ -18,6 +19,40 @@ pub enum GaitMode {
     Stand,
     /// Diagonal pairs alternate.
     Trot,
+}
+
+/// The follower configuration's `[gait]` table.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GaitParams {
+    /// The gait once started (`"trot"` or `"stand"`).
+    pub mode: GaitMode,
+    /// Seconds of standing before the gait starts.
+    pub start_after_s: f64,
+    /// Gait period t_g [s].
+    pub period_s: f64,
+    /// Stance fraction φ_st.
+    pub stance_fraction: f64,
+}
+
+impl Default for GaitParams {
+    fn default() -> Self {
+        Self { mode: GaitMode::Trot, start_after_s: 0.5, period_s: 0.3, stance_fraction: 0.5 }
+    }
+}
+
+impl GaitParams {
+    /// Checks the start delay, period and stance fraction (the scheduler's clamps), naming the
+    /// key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(non_negative(self.start_after_s), "gait.start_after_s", "expected ≥ 0")?;
+        check((0.1..=2.0).contains(&self.period_s), "gait.period_s", "expected 0.1-2 s")?;
+        check(
+            (0.3..=0.9).contains(&self.stance_fraction),
+            "gait.stance_fraction",
+            "expected 0.3-0.9",
+        )
+    }
 }
 
 /// Where one leg is in its cycle.

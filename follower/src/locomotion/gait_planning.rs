@@ -48,6 +48,7 @@ pub struct GaitPlanning {
     swings: [SwingState; LEG_COUNT],
     nominal_feet: [Vector3<f64>; LEG_COUNT],
     footstep: FootstepParams,
+    gravity: f64,
     swing_apex_m: f64,
     mpc_period_s: f64,
     mpc_dt_s: f64,
@@ -75,11 +76,8 @@ impl GaitPlanning {
                 let foot = model.foot_position(leg, &Vector3::from(NOMINAL_LEG));
                 Vector3::new(foot.x, foot.y, 0.0)
             }),
-            footstep: FootstepParams {
-                k_cp: config.footstep.k_cp,
-                reach_m: config.footstep.reach_m,
-                gravity: model.gravity,
-            },
+            footstep: config.footstep,
+            gravity: model.gravity,
             swing_apex_m: config.swing.apex_m,
             mpc_period_s: m.period_s,
             mpc_dt_s: m.dt_s,
@@ -186,6 +184,7 @@ impl GaitPlanning {
                             ground_height: 0.0,
                         },
                         &self.footstep,
+                        self.gravity,
                     );
                     swing.target = step.position;
                     reach_limited |= step.reach_limited;

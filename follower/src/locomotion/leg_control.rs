@@ -15,13 +15,64 @@
 //!   [`damping`], which holds no position and only resists motion.
 
 use crate::Quadruped;
-use crate::config::{LegConfig, SwingConfig};
-use crate::locomotion::swing::FootTarget;
+use crate::config::{ConfigError, check, non_negative};
+use crate::locomotion::swing::{FootTarget, SwingParams};
 use crate::model::kinematics::OperationalJacobian;
 use crate::model::quadruped::{Matrix18, Vector12, Vector18};
 use nalgebra::{Matrix3, Vector3};
 use tandem_shared::command::JointCommand;
 use tandem_shared::robot::LEG_COUNT;
+
+/// The follower configuration's `[leg]` table: the guards and the friction feed-forward.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LegParams {
+    /// Distance from a joint limit where the guard starts pushing back [rad].
+    pub joint_limit_margin_rad: f64,
+    /// Stiffness of the joint-limit guard [N·m/rad].
+    pub joint_limit_stiffness: f64,
+    /// Fraction of each motor's torque limit the controller may use.
+    pub torque_limit_fraction: f64,
+    /// Fraction of the model's joint damping and friction loss fed forward.
+    pub friction_compensation: f64,
+}
+
+impl Default for LegParams {
+    fn default() -> Self {
+        Self {
+            joint_limit_margin_rad: 0.05,
+            joint_limit_stiffness: 100.0,
+            torque_limit_fraction: 1.0,
+            friction_compensation: 1.0,
+        }
+    }
+}
+
+impl LegParams {
+    /// Checks the guard and the fractions, naming the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            non_negative(self.joint_limit_margin_rad),
+            "leg.joint_limit_margin_rad",
+            "expected ≥ 0",
+        )?;
+        check(
+            non_negative(self.joint_limit_stiffness),
+            "leg.joint_limit_stiffness",
+            "expected ≥ 0",
+        )?;
+        check(
+            self.torque_limit_fraction > 0.0 && self.torque_limit_fraction <= 1.0,
+            "leg.torque_limit_fraction",
+            "expected in (0, 1]",
+        )?;
+        check(
+            (0.0..=1.0).contains(&self.friction_compensation),
+            "leg.friction_compensation",
+            "expected in [0, 1]",
+        )
+    }
+}
 
 /// What one leg is asked to do this tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,7 +130,7 @@ pub fn passive_torque(model: &Quadruped, joint: usize, rate: f64) -> f64 {
 /// subtracts the same passive torque, so the estimate stays consistent).
 pub fn leg_torques(
     model: &Quadruped,
-    swing: &SwingConfig,
+    swing: &SwingParams,
     friction_compensation: f64,
     state: &LegState<'_>,
     tasks: &[LegTask; LEG_COUNT],
@@ -124,7 +175,7 @@ pub fn leg_torques(
 }
 
 /// Applies the joint-limit guard and the torque limits in place.
-pub fn guard(model: &Quadruped, leg: &LegConfig, q: &[f64; 12], torques: &mut [f64; 12]) {
+pub fn guard(model: &Quadruped, leg: &LegParams, q: &[f64; 12], torques: &mut [f64; 12]) {
     for (j, tau) in torques.iter_mut().enumerate() {
         let limit = &model.limits[j];
         let below = limit.lower + leg.joint_limit_margin_rad - q[j];
@@ -203,7 +254,7 @@ mod tests {
         let mut tau = [0.0; 12];
         leg_torques(
             &model,
-            &SwingConfig { apex_m: 0.0, kp: 0.0, kd: 0.0 },
+            &SwingParams { apex_m: 0.0, kp: 0.0, kd: 0.0 },
             1.0,
             &state,
             &tasks,
@@ -221,7 +272,7 @@ mod tests {
     fn swing_torques_pull_the_foot_to_its_target() {
         let (model, jac, m, g, qd) = at_rest();
         let state = state(&jac, &m, &g, &qd);
-        let swing = SwingConfig { apex_m: 0.05, kp: 500.0, kd: 15.0 };
+        let swing = SwingParams { apex_m: 0.05, kp: 500.0, kd: 15.0 };
         let (foot, _) = state.foot(0);
         let offset = Vector3::new(0.02, -0.01, 0.03);
         let target = FootTarget {
@@ -250,7 +301,7 @@ mod tests {
     #[test]
     fn guards_clamp_and_push_back_from_limits() {
         let (model, _) = stand();
-        let leg = LegConfig {
+        let leg = LegParams {
             joint_limit_margin_rad: 0.05,
             joint_limit_stiffness: 100.0,
             torque_limit_fraction: 1.0,

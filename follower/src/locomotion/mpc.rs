@@ -70,7 +70,7 @@
 //! that [`MpcProblem::load`] reads back for replay.
 
 use crate::Quadruped;
-use crate::config::FollowerConfig;
+use crate::config::{ConfigError, FollowerConfig, check, non_negative, positive};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
@@ -134,6 +134,92 @@ impl MpcState {
 
     fn is_finite(&self) -> bool {
         self.to_array().iter().all(|v| v.is_finite())
+    }
+}
+
+/// The follower configuration's `[mpc]` table: the horizon, its weights and limits, and how the
+/// solves are scheduled.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MpcParams {
+    /// Horizon N (nodes).
+    pub horizon: usize,
+    /// Node step Δt_mpc [s].
+    pub dt_s: f64,
+    /// Time between solves [s].
+    pub period_s: f64,
+    /// Delay from a solve's state to its plan taking effect, simulated in lock-step runs [s].
+    pub delay_s: f64,
+    /// Solve on a thread of its own (the robot) instead of in lock-step inside the tick.
+    pub thread: bool,
+    /// Folder where failing problems are saved for replay; empty: not saved.
+    pub dump_failures_to: String,
+    /// Q: r, Φ, ṙ, ω (12).
+    pub state_weights: [f64; 12],
+    /// R on f − f_ref (x, y, z).
+    pub force_weights: [f64; 3],
+    /// The pyramid's μ is `ground.friction` less this: a pyramid's corners reach √2 beyond the
+    /// μ of its sides, so a margin keeps the plan inside the ground's cone (docs/decisions.md,
+    /// Friction margins).
+    pub friction_margin: f64,
+    /// Largest normal force of a stance foot [N].
+    pub max_normal_force_n: f64,
+}
+
+impl Default for MpcParams {
+    fn default() -> Self {
+        Self {
+            horizon: 10,
+            dt_s: 0.03,
+            period_s: 0.03,
+            delay_s: 0.0,
+            thread: false,
+            dump_failures_to: String::new(),
+            state_weights: [20.0, 20.0, 50.0, 1.0, 1.0, 10.0, 2.0, 2.0, 0.1, 0.05, 0.05, 0.3],
+            force_weights: [4e-5; 3],
+            friction_margin: 0.0,
+            max_normal_force_n: 150.0,
+        }
+    }
+}
+
+impl MpcParams {
+    /// The μ of the MPC's friction pyramid on a ground of μ = `ground_friction`.
+    pub fn pyramid_friction(&self, ground_friction: f64) -> f64 {
+        ground_friction - self.friction_margin
+    }
+
+    /// Checks each value at a control rate of `rate_hz` on a ground of μ = `ground_friction`,
+    /// naming the key.
+    pub fn validate(&self, rate_hz: f64, ground_friction: f64) -> Result<(), ConfigError> {
+        check((2..=40).contains(&self.horizon), "mpc.horizon", "expected 2-40 nodes")?;
+        check(positive(self.dt_s) && self.dt_s <= 0.1, "mpc.dt_s", "expected 0 < Δt ≤ 0.1 s")?;
+        check(
+            self.period_s >= 1.0 / rate_hz - 1e-12 && self.period_s <= 0.1,
+            "mpc.period_s",
+            "expected one control tick to 0.1 s",
+        )?;
+        check(
+            non_negative(self.delay_s) && self.delay_s < self.period_s * 4.0,
+            "mpc.delay_s",
+            "expected 0 to four solve periods",
+        )?;
+        check(
+            self.state_weights.iter().all(|&w| non_negative(w)),
+            "mpc.state_weights",
+            "expected ≥ 0",
+        )?;
+        check(
+            self.force_weights.iter().all(|&w| positive(w)),
+            "mpc.force_weights",
+            "expected > 0",
+        )?;
+        check(
+            non_negative(self.friction_margin) && positive(self.pyramid_friction(ground_friction)),
+            "mpc.friction_margin",
+            "expected ≥ 0 and below ground.friction",
+        )?;
+        check(positive(self.max_normal_force_n), "mpc.max_normal_force_n", "expected > 0")
     }
 }
 
@@ -233,7 +319,7 @@ impl MpcSettings {
             dt: m.dt_s,
             state_weights: m.state_weights,
             force_weights: m.force_weights,
-            friction: m.pyramid_friction(&config.ground),
+            friction: m.pyramid_friction(config.ground.friction),
             min_normal_force: 0.0,
             max_normal_force: m.max_normal_force_n,
             mass: robot.total_mass(),

@@ -47,7 +47,7 @@
 //! [`kkt_residual`] measures optimality independently of either solver.
 
 use crate::Vector12;
-use crate::config::QpConfig;
+use crate::config::{ConfigError, check, non_negative, positive};
 use crate::model::kinematics::OperationalJacobian;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -438,10 +438,83 @@ pub struct GpgdSettings {
     pub warm_start: WarmStart,
 }
 
+/// The follower configuration's `[qp]` table: the reactive QP's weights, the feedback wrench's
+/// gains and the solver's limits.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QpParams {
+    /// S₁ diagonal: force x, y, z, moment x, y, z.
+    pub wrench_weights: [f64; 6],
+    /// W diagonal (regularisation of the forces).
+    pub force_weight: f64,
+    /// V diagonal (closeness to the MPC forces).
+    pub mpc_weight: f64,
+    /// Position gains of the feedback wrench (x, y, z) [1/s²].
+    pub kp_linear: [f64; 3],
+    /// Velocity gains (x, y, z) [1/s].
+    pub kd_linear: [f64; 3],
+    /// Orientation gains (roll, pitch, yaw) [1/s²].
+    pub kp_angular: [f64; 3],
+    /// Angular velocity gains [1/s].
+    pub kd_angular: [f64; 3],
+    /// Largest normal force of a stance foot [N].
+    pub max_normal_force_n: f64,
+    /// GPGD iteration cap.
+    pub max_iterations: usize,
+    /// GPGD stopping tolerance on the projected-gradient step.
+    pub tolerance: f64,
+}
+
+impl Default for QpParams {
+    fn default() -> Self {
+        Self {
+            wrench_weights: [1.0, 1.0, 1.0, 100.0, 100.0, 10.0],
+            force_weight: 1e-4,
+            mpc_weight: 0.1,
+            kp_linear: [30.0, 30.0, 100.0],
+            kd_linear: [10.0, 10.0, 20.0],
+            kp_angular: [3000.0, 3000.0, 200.0],
+            kd_angular: [150.0, 150.0, 30.0],
+            max_normal_force_n: 150.0,
+            max_iterations: 200,
+            tolerance: 1e-6,
+        }
+    }
+}
+
+impl QpParams {
+    /// Checks the weights, gains and solver limits, naming the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            self.wrench_weights.iter().all(|&w| non_negative(w)),
+            "qp.wrench_weights",
+            "expected ≥ 0",
+        )?;
+        check(
+            non_negative(self.force_weight)
+                && non_negative(self.mpc_weight)
+                && self.force_weight + self.mpc_weight > 0.0,
+            "qp.force_weight",
+            "expected force_weight, mpc_weight ≥ 0 with a positive sum",
+        )?;
+        for (v, key) in [
+            (self.kp_linear, "qp.kp_linear"),
+            (self.kd_linear, "qp.kd_linear"),
+            (self.kp_angular, "qp.kp_angular"),
+            (self.kd_angular, "qp.kd_angular"),
+        ] {
+            check(v.iter().all(|&x| non_negative(x)), key, "expected ≥ 0")?;
+        }
+        check(positive(self.max_normal_force_n), "qp.max_normal_force_n", "expected > 0")?;
+        check(self.max_iterations > 0, "qp.max_iterations", "expected > 0")?;
+        check(positive(self.tolerance), "qp.tolerance", "expected > 0")
+    }
+}
+
 impl GpgdSettings {
     /// The paper's solver as `qp.*` configures it: FISTA with adaptive restart, warm-started at
     /// the MPC's forces, `qp.max_iterations` and `qp.tolerance`.
-    pub fn new(config: &QpConfig) -> Self {
+    pub fn new(config: &QpParams) -> Self {
         Self {
             max_iterations: config.max_iterations,
             tolerance: config.tolerance,

@@ -6,7 +6,35 @@
 //! rises h above the straight line at mid-swing. Velocity and acceleration are the exact
 //! derivatives, for the swing leg's feed-forward.
 
+use crate::config::{ConfigError, check, non_negative};
 use nalgebra::Vector3;
+
+/// The follower configuration's `[swing]` table: the apex and the Cartesian gains of a swing
+/// leg.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SwingParams {
+    /// Apex above the straight liftoff-touchdown line [m].
+    pub apex_m: f64,
+    /// Cartesian stiffness (world frame) [N/m].
+    pub kp: f64,
+    /// Cartesian damping [N·s/m].
+    pub kd: f64,
+}
+
+impl Default for SwingParams {
+    fn default() -> Self {
+        Self { apex_m: 0.07, kp: 500.0, kd: 15.0 }
+    }
+}
+
+impl SwingParams {
+    /// Checks the apex and gains, naming the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(non_negative(self.apex_m) && self.apex_m < 0.2, "swing.apex_m", "expected 0-0.2 m")?;
+        check(non_negative(self.kp) && non_negative(self.kd), "swing", "expected kp, kd ≥ 0")
+    }
+}
 
 /// A foot's desired position, velocity and acceleration (world frame).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -16,6 +16,7 @@
 //! with t_g kept within [t_g,nominal, t_g,max] and the height within [z_min, z_nominal] (the
 //! paper leaves the bounds implicit; without them the recovery branch would run both off).
 
+use crate::config::{ConfigError, check, non_negative};
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use tandem_shared::robot::LEG_COUNT;
@@ -84,6 +85,56 @@ pub struct TapsParams {
     pub period_max_s: f64,
     /// (r_b,d^z)_min [m].
     pub height_min_m: f64,
+}
+
+impl Default for TapsParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            margin_min_m: 0.0,
+            margin_nominal_m: 0.02,
+            period_rise: 0.5,
+            period_fall: 0.25,
+            height_fall_mps: 0.2,
+            height_rise_mps: 0.05,
+            period_max_s: 0.4,
+            height_min_m: 0.24,
+        }
+    }
+}
+
+impl TapsParams {
+    /// Checks each rate and bound against the nominal gait period and base height, naming the
+    /// key.
+    pub fn validate(
+        &self,
+        nominal_period_s: f64,
+        nominal_height_m: f64,
+    ) -> Result<(), ConfigError> {
+        check(
+            self.margin_min_m.is_finite() && self.margin_nominal_m >= self.margin_min_m,
+            "taps.margin_nominal_m",
+            "expected margin_nominal_m ≥ margin_min_m",
+        )?;
+        for (x, key) in [
+            (self.period_rise, "taps.period_rise"),
+            (self.period_fall, "taps.period_fall"),
+            (self.height_fall_mps, "taps.height_fall_mps"),
+            (self.height_rise_mps, "taps.height_rise_mps"),
+        ] {
+            check(non_negative(x), key, "expected ≥ 0")?;
+        }
+        check(
+            self.period_max_s >= nominal_period_s && self.period_max_s <= 2.0,
+            "taps.period_max_s",
+            "expected gait.period_s ≤ period_max_s ≤ 2 s",
+        )?;
+        check(
+            self.height_min_m > 0.1 && self.height_min_m <= nominal_height_m,
+            "taps.height_min_m",
+            "expected 0.1 m < height_min_m ≤ control.body_height_m",
+        )
+    }
 }
 
 /// The gait period and base height of a stable robot.

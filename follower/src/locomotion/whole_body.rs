@@ -4,15 +4,17 @@
 //! legs follow their targets, and the guards clamp every torque.
 
 use crate::compliance::base_planner::BaseReference;
-use crate::config::{FollowerConfig, LegConfig, SwingConfig};
+use crate::config::FollowerConfig;
 use crate::estimation::{BaseEstimate, TickFault};
 use crate::locomotion::gait_planning::LegPlan;
+use crate::locomotion::leg_control::LegParams;
 use crate::locomotion::leg_control::{self, LegState, LegTask};
 use crate::locomotion::mpc::MpcSettings;
 use crate::locomotion::reactive_qp::{
     FeedbackGains, FeedbackLaw, FeedbackState, FeedbackTarget, FrictionCone, Gpgd, GpgdSettings,
     QpWeights, ReactiveQp, wrench_map,
 };
+use crate::locomotion::swing::SwingParams;
 use crate::{Quadruped, Vector12};
 use nalgebra::Vector3;
 use tandem_shared::command::JointCommand;
@@ -24,8 +26,8 @@ pub struct WholeBody {
     qp: Gpgd,
     weights: QpWeights,
     cone: FrictionCone,
-    swing: SwingConfig,
-    leg: LegConfig,
+    swing: SwingParams,
+    leg: LegParams,
     qp_unconverged: u64,
 }
 

@@ -21,6 +21,52 @@ pub mod spatial;
 use nalgebra::{Matrix3, Unit, UnitQuaternion, Vector3};
 use std::path::Path;
 
+/// A payload fixed on the trunk, the follower configuration's `[payload]` table: it enters m, I
+/// and η instead of being read as a push.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadParams {
+    /// Mass [kg]; 0: none.
+    pub mass_kg: f64,
+    /// Its centre in the trunk frame [m].
+    pub position_m: [f64; 3],
+    /// Half extents of its box, for its inertia [m].
+    pub half_extents_m: [f64; 3],
+}
+
+impl Default for PayloadParams {
+    fn default() -> Self {
+        Self { mass_kg: 0.0, position_m: [0.0; 3], half_extents_m: [0.1, 0.1, 0.05] }
+    }
+}
+
+impl PayloadParams {
+    /// Checks the mass, centre and box, naming the table.
+    pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
+        use crate::config::{check, non_negative, positive};
+        check(
+            non_negative(self.mass_kg)
+                && self.position_m.iter().all(|x| x.is_finite())
+                && self.half_extents_m.iter().all(|&h| positive(h)),
+            "payload",
+            "expected mass_kg ≥ 0, a finite position_m and half_extents_m > 0",
+        )
+    }
+
+    /// The payload as a solid box of uniform density about the trunk origin, in B:
+    /// I_c = m/3 · diag(b² + c², a² + c², a² + b²) for half extents a, b, c, shifted to its centre.
+    pub fn inertia(&self) -> spatial::RigidInertia {
+        let [a, b, c] = self.half_extents_m;
+        let m = self.mass_kg;
+        let inertia = Matrix3::from_diagonal(&Vector3::new(
+            m / 3.0 * (b * b + c * c),
+            m / 3.0 * (a * a + c * c),
+            m / 3.0 * (a * a + b * b),
+        ));
+        spatial::RigidInertia::from_com(m, Vector3::from(self.position_m), inertia)
+    }
+}
+
 /// The Go2 description shipped with tandem.
 pub const GO2_MJCF: &str = include_str!("../../model/go2.xml");
 

@@ -58,6 +58,37 @@ use tandem_shared::transport::{
     Node, Publisher, RejectedCommands, Subscription, TransportConfig, TransportError,
 };
 
+/// The follower configuration's `[link]` table: the leader link and telemetry of
+/// `tandem-follower run`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkParams {
+    /// The leader counts as lost after this long without a heartbeat [s].
+    pub heartbeat_timeout_s: f64,
+    /// Rate of the status and telemetry messages [Hz].
+    pub telemetry_hz: f64,
+}
+
+impl Default for LinkParams {
+    fn default() -> Self {
+        Self { heartbeat_timeout_s: 0.3, telemetry_hz: 50.0 }
+    }
+}
+
+impl LinkParams {
+    /// Checks the timeout and the telemetry rate against the control rate `rate_hz`, naming the
+    /// key.
+    pub fn validate(&self, rate_hz: f64) -> Result<(), crate::config::ConfigError> {
+        use crate::config::{check, positive};
+        check(positive(self.heartbeat_timeout_s), "link.heartbeat_timeout_s", "expected > 0")?;
+        check(
+            positive(self.telemetry_hz) && self.telemetry_hz <= rate_hz,
+            "link.telemetry_hz",
+            "expected 0 < rate ≤ control.rate_hz",
+        )
+    }
+}
+
 /// Why the follower process stopped with an error.
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
