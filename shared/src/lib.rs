@@ -19,6 +19,7 @@ pub mod link;
 pub mod msg;
 #[cfg(feature = "zenoh")]
 pub mod pki;
+#[cfg(feature = "recorder")]
 pub mod recorder;
 pub mod robot;
 #[cfg(feature = "zenoh")]
