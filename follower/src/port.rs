@@ -181,7 +181,29 @@ pub trait Controller {
     }
     /// Why the controller can no longer control (a controller in another process that stopped
     /// answering, say); `None` while it can.
-    fn failure(&self) -> Option<String> {
+    fn failure(&self) -> Option<ControllerFailure> {
         None
     }
+}
+
+/// Why a controller can no longer control.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControllerFailure {
+    /// A controller in another process did not answer a sensor set in time.
+    #[error(
+        "no joint command answered the sensors of t = {time_s:.3} s in time (is tandem-follower running and connected?)"
+    )]
+    NoAnswer {
+        /// The sensors' stamp [s].
+        time_s: f64,
+    },
+    /// The link its commands came over ended.
+    #[error("the command subscription ended")]
+    LinkEnded,
+    /// The sensors could not be sent; the transport's message.
+    #[error("cannot send the sensors: {0}")]
+    Send(String),
+    /// It answered with a joint command that is not finite.
+    #[error("a non-finite joint command")]
+    NonFiniteCommand,
 }

@@ -47,8 +47,10 @@ impl ClosedLoop {
             None,
         );
         let steps_per_tick = (1.0 / (config.control.rate_hz * world.dt)).round().max(1.0) as u64;
-        let follower = Follower::new(config, model)
-            .map_err(|e| RunError::Output(format!("the follower: {e}")))?;
+        let follower = Follower::new(config, model).map_err(|e| RunError::ControllerBuild {
+            robot: "follower".into(),
+            source: e.into(),
+        })?;
         Ok(Self { sim, follower, command: JointCommand::OFF, port, steps_per_tick, step: 0 })
     }
 

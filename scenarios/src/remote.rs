@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use tandem_follower::port::{Telemetry, TickCounters};
+use tandem_follower::port::{ControllerFailure, Telemetry, TickCounters};
 use tandem_follower::process::robot_port::{self, joint_command};
 use tandem_shared::command::{JointCommand, VelocityCommand};
 use tandem_shared::keys::Topic;
@@ -67,7 +67,7 @@ pub struct RemoteFollower {
     clock: Publisher<Time>,
     commands: Receiver<tandem_msgs::JointCommand>,
     latest: Arc<Mutex<Latest>>,
-    failure: Option<String>,
+    failure: Option<ControllerFailure>,
     answered: bool,
     _subscriptions: Vec<Subscription>,
 }
@@ -138,13 +138,13 @@ impl RemoteFollower {
         })
     }
 
-    fn exchange(&mut self, sensors: &Sensors) -> Result<JointCommand, String> {
+    fn exchange(&mut self, sensors: &Sensors) -> Result<JointCommand, ControllerFailure> {
         let joints = robot_port::joint_state(sensors.time_s, &sensors.joints);
         let imu = robot_port::imu(sensors.time_s, &sensors.imu);
         let wanted = Time::from_seconds(sensors.time_s);
         let give_up = Instant::now() + if self.answered { self.timeout } else { STARTUP_TIMEOUT };
         loop {
-            let send = |e: TransportError| format!("cannot send the sensors: {e}");
+            let send = |e: TransportError| ControllerFailure::Send(e.to_string());
             self.clock.put(&wanted).map_err(send)?;
             self.joint_states.put(&joints).map_err(send)?;
             self.imu.put(&imu).map_err(send)?;
@@ -152,11 +152,7 @@ impl RemoteFollower {
             loop {
                 let now = Instant::now();
                 if now >= give_up {
-                    return Err(format!(
-                        "no joint command answered the sensors of t = {:.3} s in time \
-                         (is tandem-follower running and connected?)",
-                        sensors.time_s
-                    ));
+                    return Err(ControllerFailure::NoAnswer { time_s: sensors.time_s });
                 }
                 match self.commands.recv_timeout(resend_at.min(give_up) - now) {
                     Ok(message) if message.header.stamp == wanted => {
@@ -167,7 +163,7 @@ impl RemoteFollower {
                     Ok(_) => {}
                     Err(RecvTimeoutError::Timeout) => break,
                     Err(RecvTimeoutError::Disconnected) => {
-                        return Err("the command subscription ended".into());
+                        return Err(ControllerFailure::LinkEnded);
                     }
                 }
             }
@@ -207,7 +203,7 @@ impl Controller for RemoteFollower {
         self.latest.lock().ok().filter(|l| l.received).map(|l| l.telemetry)
     }
 
-    fn failure(&self) -> Option<String> {
+    fn failure(&self) -> Option<ControllerFailure> {
         self.failure.clone()
     }
 }

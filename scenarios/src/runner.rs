@@ -1,40 +1,35 @@
 //! The scenario runner: builds the world a scenario describes, drives each robot's controller
-//! through the robot port (joint readings in, joint commands out, with the paper's rate limits
-//! and latency), applies scripted forces and the hand, and writes `summary.json`, `run.mcap`
-//! and plots (docs/conventions.md, Interface 2).
+//! through the robot port ([`SimulatedRobot`]: joint readings in, joint commands out, with the
+//! paper's rate limits and latency), applies scripted forces and the hand, and writes
+//! `run.mcap` ([`crate::recording`]), `summary.json` ([`crate::summary`]) and the figures
+//! ([`crate::figures`]) (docs/conventions.md, Interface 2).
 
-use crate::controller::{self, Controller, LeaderInput};
-use crate::distributed::{FollowerProcess, Team};
+use crate::controller::{self, Controller, ControllerError, LeaderInput};
+use crate::distributed::{DistributedError, FollowerProcess, Team};
+use crate::figures::{self, RobotPlot, RodPlot};
 use crate::latency::LatencyLine;
 use crate::metrics::{Metrics, Stats};
-use crate::plots::{self, Series};
 use crate::random::Rng;
 use crate::rapier_backend::RapierSim;
+use crate::recording::{Recording, RobotChannels, Truth};
 use crate::remote::VendorCommands;
 use crate::scenario::{ControllerSpec, Hand, ScenarioError, ValidScenario};
 use crate::sensors::{Gate, ImuSensor, LidarSensor};
 use crate::sim::{BodyRef, RodEnd, SimError, Simulator, WorldSpec};
 use crate::sim_robot::SimulatedRobot;
+use crate::summary::{CriterionResult, Summary, TrunkStats, Versions, fnv1a};
 use crate::team::TeamTracking;
 use crate::tracking::{Tracking, TruthSample};
 use nalgebra::{Isometry3, Point3, Rotation2, Translation3, Vector2, Vector3};
-use serde::Serialize;
-use std::path::{Path, PathBuf};
-
+use std::path::PathBuf;
 use std::time::Instant;
 use tandem_follower::Configuration;
 use tandem_follower::model::RobotModel;
-use tandem_follower::port::TickCounters;
-use tandem_follower::process::robot_port::{self, vector3 as vec3};
+use tandem_follower::port::ControllerFailure;
 use tandem_leader::script::CommandScript;
 use tandem_shared::command::JointCommand;
-use tandem_shared::msg::builtin_interfaces::Time;
-use tandem_shared::msg::geometry_msgs::{self as geo, PoseWithCovariance, TwistWithCovariance};
-use tandem_shared::msg::nav_msgs::Odometry;
-use tandem_shared::msg::sensor_msgs::{Imu, JointState, PointCloud2};
-use tandem_shared::msg::std_msgs::Header;
-use tandem_shared::msg::tandem_msgs::{self, Scalars};
-use tandem_shared::recorder::{Channel, McapRecorder, RecorderError};
+use tandem_shared::recorder::RecorderError;
+use tandem_shared::transport::TransportError;
 
 /// Which physics backend runs the scenario.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,19 +65,43 @@ pub enum RunError {
     /// The simulator failed (exit 3).
     #[error(transparent)]
     Simulator(#[from] SimError),
-    /// A controller produced an unusable command (exit 3).
-    #[error("controller of robot '{robot}' failed at t = {time:.3} s: {problem}")]
+    /// A robot's controller could not be built (exit 3).
+    #[error("controller of robot '{robot}': {source}")]
+    ControllerBuild {
+        /// Robot name.
+        robot: String,
+        /// Why.
+        #[source]
+        source: ControllerError,
+    },
+    /// A controller could no longer control (exit 3).
+    #[error("controller of robot '{robot}' failed at t = {time:.3} s: {failure}")]
     Controller {
         /// Robot name.
         robot: String,
         /// Simulated time.
         time: f64,
         /// What happened.
-        problem: String,
+        failure: ControllerFailure,
     },
-    /// The outputs could not be written (exit 3).
-    #[error("cannot write outputs: {0}")]
-    Output(String),
+    /// An output file could not be written (exit 3).
+    #[error("cannot write {}: {source}", path.display())]
+    Output {
+        /// The file or folder.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The MCAP log could not be written (exit 3).
+    #[error("cannot write the log: {0}")]
+    Recorder(#[from] RecorderError),
+    /// The processes of a distributed run could not be started (exit 3).
+    #[error(transparent)]
+    Team(#[from] DistributedError),
+    /// A distributed run's link to a process could not be opened (exit 3).
+    #[error("the team's link: {0}")]
+    Transport(#[from] TransportError),
     /// A plot could not be written (exit 3).
     #[error("cannot write a plot: {0}")]
     Plot(#[from] crate::plots::PlotError),
@@ -98,73 +117,6 @@ impl RunError {
     }
 }
 
-impl From<RecorderError> for RunError {
-    fn from(e: RecorderError) -> Self {
-        RunError::Output(e.to_string())
-    }
-}
-
-/// One pass criterion with its outcome.
-#[derive(Debug, Clone, Serialize)]
-pub struct CriterionResult {
-    /// Metric name.
-    pub metric: String,
-    /// `<`, `<=`, `>` or `>=`.
-    pub op: &'static str,
-    /// Threshold.
-    pub threshold: f64,
-    /// The metric's value (null when missing or not finite).
-    pub value: Option<f64>,
-    /// Whether it holds.
-    pub ok: bool,
-}
-
-/// Versions of what produced a run.
-#[derive(Debug, Clone, Serialize)]
-pub struct Versions {
-    /// tandem's commit.
-    pub tandem: String,
-    /// The backend library.
-    pub backend: String,
-}
-
-/// `summary.json` (docs/conventions.md, Interface 2).
-#[derive(Debug, Clone, Serialize)]
-pub struct Summary {
-    /// The scenario file's stem.
-    pub scenario: String,
-    /// The scenario file as given.
-    pub scenario_file: String,
-    /// `rapier` or `mujoco`.
-    pub backend: String,
-    /// Seed used.
-    pub seed: u64,
-    /// Physics time step [s].
-    pub dt_s: f64,
-    /// Versions.
-    pub versions: Versions,
-    /// Simulated time [s].
-    pub sim_time_s: f64,
-    /// Wall-clock time [s].
-    pub wall_time_s: f64,
-    /// Simulated seconds per wall second.
-    pub real_time_factor: f64,
-    /// Whether any robot fell.
-    pub fell: bool,
-    /// Whether every criterion holds and no robot fell (unless a fall was expected).
-    pub passed: bool,
-    /// Metric values by name (null when not finite).
-    pub metrics: std::collections::BTreeMap<String, Option<f64>>,
-    /// The criteria and their outcomes.
-    pub criteria: Vec<CriterionResult>,
-    /// FNV-1a 64 digest of `run.mcap`: equal for equal seeds.
-    pub digest: String,
-    /// Each controlled robot's controller counters at the end (ticks, fallbacks, MPC and QP
-    /// failures, controlled stops), by robot name; robots whose controller reports none (a PD
-    /// stand, motors off) are absent.
-    pub controllers: std::collections::BTreeMap<String, TickCounters>,
-}
-
 /// The fall rule (docs/conventions.md, Interface 2): trunk origin below 0.15 m, |roll| or
 /// |pitch| above 1 rad, or a body other than a foot on the ground.
 pub fn has_fallen(config: &Configuration, non_foot_contact: bool) -> bool {
@@ -172,16 +124,24 @@ pub fn has_fallen(config: &Configuration, non_foot_contact: bool) -> bool {
     config.position.z < 0.15 || roll.abs() > 1.0 || pitch.abs() > 1.0 || non_foot_contact
 }
 
-struct Channels {
-    joints: Channel<JointState>,
-    command: Channel<tandem_msgs::JointCommand>,
-    imu: Channel<Imu>,
-    lidar: Option<Channel<PointCloud2>>,
-    odometry: Channel<Odometry>,
-    contacts: Channel<tandem_msgs::FootContacts>,
-    wrench: Channel<geo::WrenchStamped>,
-    estimated_wrench: Channel<geo::WrenchStamped>,
-    follower_state: Channel<Scalars>,
+/// One robot in the run: its port and controller, where its commands come from, and what is
+/// measured and recorded of it.
+struct RobotRun {
+    name: String,
+    prefix: String,
+    controller: Box<dyn Controller>,
+    control_gate: Gate,
+    command: JointCommand,
+    port: SimulatedRobot,
+    commands: Commands,
+    tracking: Tracking,
+    lidar: Option<(LidarSensor, Gate)>,
+    channels: RobotChannels,
+    external_force: Vector3<f64>,
+    external_torque: Vector3<f64>,
+    trunk: TrunkStats,
+    fell_at: Option<f64>,
+    plot: RobotPlot,
 }
 
 /// Where a robot's velocity commands come from.
@@ -204,64 +164,6 @@ impl Commands {
         }
     }
 }
-
-struct RobotRun {
-    name: String,
-    prefix: String,
-    controller: Box<dyn Controller>,
-    control_gate: Gate,
-    command: JointCommand,
-    port: SimulatedRobot,
-    commands: Commands,
-    tracking: Tracking,
-    lidar: Option<(LidarSensor, Gate)>,
-    channels: Channels,
-    external_force: Vector3<f64>,
-    external_torque: Vector3<f64>,
-    height: Stats,
-    tilt: Stats,
-    speed: Stats,
-    lateral_speed: Stats,
-    foot_force: Stats,
-    fell_at: Option<f64>,
-    plot: RobotPlot,
-}
-
-/// A robot's signals over time, for its plots: (time [s], value).
-#[derive(Default)]
-struct RobotPlot {
-    height: Vec<(f64, f64)>,
-    target_height: Vec<(f64, f64)>,
-    velocity: [Vec<(f64, f64)>; 2],
-    estimated_velocity: [Vec<(f64, f64)>; 2],
-    commanded_velocity: [Vec<(f64, f64)>; 2],
-    force: [Vec<(f64, f64)>; 3],
-    estimated_force: [Vec<(f64, f64)>; 3],
-    feet: Vec<(f64, f64)>,
-    stability_margin: Vec<(f64, f64)>,
-    gait_period: Vec<(f64, f64)>,
-    obstacle_distance: Vec<(f64, f64)>,
-}
-
-fn stamp(t: f64) -> Header {
-    Header::new(Time::from_seconds(t), "")
-}
-
-fn frame(t: f64, id: &str) -> Header {
-    Header::new(Time::from_seconds(t), id)
-}
-
-fn quat(q: &nalgebra::UnitQuaternion<f64>) -> geo::Quaternion {
-    geo::Quaternion { x: q.i, y: q.j, z: q.k, w: q.w }
-}
-
-fn nanos(t: f64) -> u64 {
-    (t * 1e9).round() as u64
-}
-
-/// Names of the `follower_state` scalars.
-const FOLLOWER_STATE: [&str; 4] =
-    ["target_height_m", "gait_period_s", "stability_margin_m", "obstacle_distance_m"];
 
 /// Builds the backend.
 pub fn build_simulator(
@@ -295,12 +197,9 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
     let world = scenario.world();
     let mut sim = build_simulator(options.backend, world)?;
     std::fs::create_dir_all(&options.out_dir)
-        .map_err(|e| RunError::Output(format!("{}: {e}", options.out_dir.display())))?;
-    let mcap_path = options.out_dir.join("run.mcap");
-    let partial = options.out_dir.join("run.mcap.partial");
-    let mut log = McapRecorder::create(&partial)?;
+        .map_err(|source| RunError::Output { path: options.out_dir.clone(), source })?;
+    let mut log = Recording::create(&options.out_dir)?;
     let dt = world.dt;
-    let multi = world.robots.len() > 1;
     // Per robot, the leader robot its leader process drives (distributed runs only).
     let drives: Vec<Option<usize>> = match &options.distributed {
         Some(_) => scenario.robots.iter().map(|r| scenario.driven_leader(&r.name)).collect(),
@@ -325,94 +224,16 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
                     _ => None,
                 })
                 .collect();
-            let team = Team::start(distributed, &followers, &options.out_dir)
-                .map_err(|e| RunError::Output(e.to_string()))?;
-            Some(team)
+            Some(Team::start(distributed, &followers, &options.out_dir)?)
         }
     };
     let mut robots = Vec::with_capacity(world.robots.len());
-    for (i, spec) in world.robots.iter().enumerate() {
-        let scenario_robot = &scenario.robots[i];
-        let topic = |t: &str| format!("/{}/{t}", spec.name);
-        let truth = |t: &str| format!("/sim/{}/{t}", spec.name);
-        // Built once in validation; a fresh one per run, since a controller has state.
-        let built = controller::build(&scenario_robot.controller, &spec.model).map_err(|e| {
-            RunError::Controller { robot: spec.name.clone(), time: 0.0, problem: e.to_string() }
-        })?;
-        let controller = match (&team, &scenario_robot.controller) {
-            (Some(team), ControllerSpec::Follower { .. }) => {
-                let remote = team
-                    .remote(&spec.name, built.controller.rate_hz())
-                    .map_err(|e| RunError::Output(e.to_string()))?;
-                Box::new(remote) as Box<dyn Controller>
-            }
-            _ => built.controller,
-        };
-        let port = SimulatedRobot::new(
-            i,
-            &sim.robot_state(i),
-            ImuSensor::new(site(&spec.model, "imu"), world.gravity),
-            dt,
-            scenario.sensors.noise.clone(),
-            Rng::new(seed, 200 + i as u64),
-            scenario
-                .latency
-                .as_ref()
-                .map(|l| LatencyLine::new(l, dt, Rng::new(seed, 100 + i as u64))),
-        );
-        let lidar =
-            scenario.sensors.lidar.as_ref().map(|l| {
-                (LidarSensor::new(site(&spec.model, "lidar"), l), Gate::new(l.rate_hz, dt))
-            });
-        let channels = Channels {
-            joints: log.channel(&topic("joint_states"))?,
-            command: log.channel(&topic("joint_command"))?,
-            imu: log.channel(&topic("imu"))?,
-            lidar: if lidar.is_some() { Some(log.channel(&topic("lidar"))?) } else { None },
-            odometry: log.channel(&truth("odometry"))?,
-            contacts: log.channel(&truth("foot_contacts"))?,
-            wrench: log.channel(&truth("external_wrench"))?,
-            estimated_wrench: log.channel(&topic("estimated_wrench"))?,
-            follower_state: log.channel(&topic("follower_state"))?,
-        };
-        robots.push(RobotRun {
-            name: spec.name.clone(),
-            prefix: if multi { format!("{}.", spec.name) } else { String::new() },
-            control_gate: Gate::new(controller.rate_hz(), dt),
-            controller,
-            command: JointCommand::OFF,
-            port,
-            commands: match &team {
-                Some(team) if drives.contains(&Some(i)) => Commands::Driven(
-                    team.vendor_commands(&spec.name)
-                        .map_err(|e| RunError::Output(e.to_string()))?,
-                ),
-                _ => scenario.script(i).cloned().map_or(Commands::None, Commands::Script),
-            },
-            tracking: Tracking::new(
-                scenario.tracking_after_s(),
-                scenario.settle_s(),
-                built.averaging_s,
-            ),
-            lidar,
-            channels,
-            external_force: Vector3::zeros(),
-            external_torque: Vector3::zeros(),
-            height: Stats::default(),
-            tilt: Stats::default(),
-            speed: Stats::default(),
-            lateral_speed: Stats::default(),
-            foot_force: Stats::default(),
-            fell_at: None,
-            plot: RobotPlot::default(),
-        });
+    for i in 0..world.robots.len() {
+        let robot =
+            RobotRun::new(scenario, i, sim.as_ref(), seed, team.as_ref(), &drives, &mut log)?;
+        robots.push(robot);
     }
-    let rod_channel: Option<Channel<Scalars>> =
-        if world.rod.is_some() { Some(log.channel("/sim/rod")?) } else { None };
-    let hand: Option<&Hand> =
-        scenario.hand.as_ref().filter(|_| matches!(world.rod.map(|r| r.end), Some(RodEnd::Hand)));
-    let hand_start = sim.rod_ends().map(|(_, end)| end);
-    let rod_weight = world.rod.map_or(0.0, |r| r.mass * world.gravity);
+    let mut rod = RodRun::new(scenario, sim.as_ref(), &mut log)?;
     let force_targets = scenario.force_targets();
 
     let joint_gate = Gate::new(scenario.sensors.joint_rate_hz, dt);
@@ -420,12 +241,6 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
     let truth_gate = Gate::new(scenario.sensors.truth_rate_hz, dt);
     let total_steps = (scenario.duration_s / dt).round() as u64;
     let settle = scenario.settle_s();
-    let mut rod_gap = Stats::default();
-    let mut team_tracking =
-        world.rod.map(|_| TeamTracking::new(scenario.tracking_after_s(), scenario.settle_s()));
-    let mut hand_force = Stats::default();
-    let mut plot_gap: Vec<(f64, f64)> = Vec::new();
-    let mut plot_hand: Vec<(f64, f64)> = Vec::new();
     let mut points: Vec<[f32; 3]> = Vec::new();
     let mut last_progress = Instant::now();
     let mut stop_at: Option<u64> = None;
@@ -437,31 +252,11 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
             let state = sim.robot_state(i);
             if joint_gate.fires(step) {
                 let readings = robot.port.sample_joints(&state);
-                log.write(&robot.channels.joints, nanos(t), &robot_port::joint_state(t, readings))?;
+                log.joints(&robot.channels, t, readings)?;
             }
             if robot.control_gate.fires(step) {
-                let sensors = robot.port.sensors(t);
-                let leader = robot.commands.input(t);
-                robot.controller.tick(&sensors, &leader, &mut robot.command);
-                if let Some(problem) = robot.controller.failure() {
-                    return Err(RunError::Controller {
-                        robot: robot.name.clone(),
-                        time: t,
-                        problem,
-                    });
-                }
-                if !robot.command.is_finite() {
-                    return Err(RunError::Controller {
-                        robot: robot.name.clone(),
-                        time: t,
-                        problem: "a non-finite joint command".into(),
-                    });
-                }
-                log.write(
-                    &robot.channels.command,
-                    nanos(t),
-                    &robot_port::joint_command_message(t, &robot.command),
-                )?;
+                robot.control(t)?;
+                log.command(&robot.channels, t, &robot.command)?;
             }
             robot.port.actuate(sim.as_mut(), &state, step, &robot.command);
             robot.external_force = Vector3::zeros();
@@ -481,15 +276,7 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
                 robots[*r].external_torque += (point.coords - origin).cross(&force);
             }
         }
-        if let (Some(hand), Some(start), Some((_, end))) = (hand, hand_start, sim.rod_ends()) {
-            let (offset, velocity) = hand.path.offset_at(t);
-            let end_velocity = sim.point_velocity(BodyRef::Rod, end);
-            let force = hand.force((start + offset, velocity), (end, end_velocity), rod_weight);
-            sim.add_force(BodyRef::Rod, force, end);
-            if t >= settle {
-                hand_force.add(force.norm());
-            }
-        }
+        rod.apply_hand(sim.as_mut(), t, t >= settle);
         sim.step()?;
         step += 1;
         let t = step as f64 * dt;
@@ -498,7 +285,7 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
             robot.port.advance_imu(&state, dt);
             if imu_gate.fires(step) {
                 let reading = robot.port.sample_imu();
-                log.write(&robot.channels.imu, nanos(t), &robot_port::imu(t, reading))?;
+                log.imu(&robot.channels, t, reading)?;
             }
             if let Some((lidar, gate)) = &mut robot.lidar
                 && gate.fires(step)
@@ -506,180 +293,25 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
                 let trunk = sim.body_pose(BodyRef::Trunk(i));
                 lidar.scan(sim.as_ref(), &trunk, &mut points);
                 robot.controller.lidar(t, &points);
-                log.write(
-                    robot.channels.lidar.as_ref().expect("lidar channel"),
-                    nanos(t),
-                    &PointCloud2::from_xyz(frame(t, "lidar"), &points),
-                )?;
+                log.lidar(&robot.channels, t, &points)?;
             }
             if truth_gate.fires(step) {
-                let contacts = sim.foot_contacts(i);
-                let c = &state.config;
-                log.write(
-                    &robot.channels.odometry,
-                    nanos(t),
-                    &Odometry {
-                        header: frame(t, "world"),
-                        child_frame_id: "base".into(),
-                        pose: PoseWithCovariance {
-                            pose: geo::Pose {
-                                position: geo::Point {
-                                    x: c.position.x,
-                                    y: c.position.y,
-                                    z: c.position.z,
-                                },
-                                orientation: quat(&c.orientation),
-                            },
-                            covariance: [0.0; 36],
-                        },
-                        twist: TwistWithCovariance {
-                            twist: geo::Twist {
-                                linear: vec3(&Vector3::from(state.velocity.fixed_rows::<3>(0))),
-                                angular: vec3(&Vector3::from(state.velocity.fixed_rows::<3>(3))),
-                            },
-                            covariance: [0.0; 36],
-                        },
-                    },
-                )?;
-                log.write(
-                    &robot.channels.contacts,
-                    nanos(t),
-                    &tandem_msgs::FootContacts {
-                        header: frame(t, "world"),
-                        in_contact: contacts.in_contact,
-                        force: contacts.force.map(|f| vec3(&f)),
-                    },
-                )?;
-                log.write(
-                    &robot.channels.wrench,
-                    nanos(t),
-                    &geo::WrenchStamped {
-                        header: frame(t, "world"),
-                        wrench: geo::Wrench {
-                            force: vec3(&robot.external_force),
-                            torque: vec3(&robot.external_torque),
-                        },
-                    },
-                )?;
-                let fell = has_fallen(c, sim.non_foot_ground_contact(i));
-                if fell && robot.fell_at.is_none() {
-                    robot.fell_at = Some(t);
+                let non_foot_contact = sim.non_foot_ground_contact(i);
+                if robot.observe(
+                    &mut log,
+                    t,
+                    &state,
+                    &sim.foot_contacts(i),
+                    non_foot_contact,
+                    settle,
+                )? {
                     // Keep half a second of the fall in the log, then stop.
                     stop_at.get_or_insert(step + (0.5 / dt) as u64);
                 }
-                let v = state.world_linear_velocity();
-                let feet: f64 = contacts.force.iter().map(|f| f.z).sum();
-                if t >= settle && robot.fell_at.is_none() {
-                    robot.height.add(c.position.z);
-                    robot.tilt.add((c.orientation * Vector3::z()).z.clamp(-1.0, 1.0).acos());
-                    robot.speed.add(v.xy().norm());
-                    robot.lateral_speed.add(v.y.abs());
-                    robot.foot_force.add(feet);
-                }
-                let command = robot.commands.input(t).command;
-                let yaw = c.orientation.euler_angles().2;
-                robot.tracking.sample(
-                    &TruthSample {
-                        time_s: t,
-                        position: c.position,
-                        velocity: v,
-                        yaw,
-                        yaw_rate: state.world_angular_velocity().z,
-                    },
-                    command,
-                );
-                if let Some(telemetry) = robot.controller.telemetry() {
-                    robot.tracking.observe(t, &telemetry, &robot.external_force);
-                    log.write(
-                        &robot.channels.estimated_wrench,
-                        nanos(t),
-                        &geo::WrenchStamped {
-                            header: frame(t, "world"),
-                            wrench: geo::Wrench {
-                                force: vec3(&telemetry.base_force),
-                                torque: vec3(&Vector3::zeros()),
-                            },
-                        },
-                    )?;
-                    log.write(
-                        &robot.channels.follower_state,
-                        nanos(t),
-                        &Scalars {
-                            header: stamp(t),
-                            name: FOLLOWER_STATE.iter().map(|s| s.to_string()).collect(),
-                            value: vec![
-                                telemetry.target_height_m,
-                                telemetry.gait_period_s,
-                                telemetry.stability_margin_m,
-                                telemetry.obstacle_distance_m.min(f64::MAX),
-                            ],
-                        },
-                    )?;
-                    let plot = &mut robot.plot;
-                    for k in 0..3 {
-                        plot.estimated_force[k].push((t, telemetry.base_force[k]));
-                    }
-                    for k in 0..2 {
-                        plot.estimated_velocity[k].push((t, telemetry.velocity[k]));
-                    }
-                    plot.target_height.push((t, telemetry.target_height_m));
-                    plot.stability_margin.push((t, telemetry.stability_margin_m));
-                    plot.gait_period.push((t, telemetry.gait_period_s));
-                    if telemetry.obstacle_distance_m.is_finite() {
-                        plot.obstacle_distance.push((t, telemetry.obstacle_distance_m));
-                    }
-                }
-                let plot = &mut robot.plot;
-                plot.height.push((t, c.position.z));
-                // The command turned into the world frame, to read against the world velocity.
-                let commanded = Rotation2::new(yaw) * Vector2::new(command.vx, command.vy);
-                for k in 0..2 {
-                    plot.velocity[k].push((t, v[k]));
-                    plot.commanded_velocity[k].push((t, commanded[k]));
-                }
-                for k in 0..3 {
-                    plot.force[k].push((t, robot.external_force[k]));
-                }
-                plot.feet.push((t, feet));
             }
         }
-        if let Some(channel) = &rod_channel
-            && truth_gate.fires(step)
-        {
-            let gaps = sim.rod_joint_gaps();
-            let gap = gaps.iter().copied().fold(0.0, f64::max);
-            if t >= settle {
-                rod_gap.add(gap);
-            }
-            plot_gap.push((t, gap));
-            let mut names = vec!["joint_gap_max_m".to_string()];
-            let mut values = vec![gap];
-            if let Some(h) = hand_force.max() {
-                names.push("hand_force_max_n".into());
-                values.push(h);
-            }
-            log.write(
-                channel,
-                nanos(t),
-                &Scalars { header: stamp(t), name: names, value: values },
-            )?;
-        }
-        if let (Some(team), Some(rod)) = (&mut team_tracking, &world.rod)
-            && truth_gate.fires(step)
-        {
-            let leader = match rod.end {
-                RodEnd::Robot { robot, .. } => Some(sim.robot_state(robot).config.position),
-                RodEnd::Hand => {
-                    hand.zip(hand_start).map(|(hand, start)| start + hand.path.offset_at(t).0)
-                }
-            };
-            if let Some(leader) = leader {
-                let follower = sim.robot_state(rod.robot).config.position;
-                team.sample(t, &follower, &leader, sim.rod_mount_force());
-            }
-        }
-        if hand.is_some() && truth_gate.fires(step) {
-            plot_hand.push((t, hand_force.max().unwrap_or(0.0)));
+        if truth_gate.fires(step) {
+            rod.observe(&mut log, sim.as_ref(), t, t >= settle)?;
         }
         if options.progress && last_progress.elapsed().as_secs_f64() > 2.0 {
             last_progress = Instant::now();
@@ -695,61 +327,30 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
     if options.progress && wall.elapsed().as_secs_f64() > 2.0 {
         eprintln!();
     }
-    log.finish()?;
-    std::fs::rename(&partial, &mcap_path)
-        .map_err(|e| RunError::Output(format!("{}: {e}", mcap_path.display())))?;
+    let mcap_path = log.finish()?;
     let sim_time = sim.time();
     let wall_time = wall.elapsed().as_secs_f64();
-
-    let mut metrics = Metrics::default();
-    for robot in &robots {
-        let p = &robot.prefix;
-        metrics.set(format!("{p}base_height_mean_m"), robot.height.mean());
-        metrics.set(format!("{p}base_height_min_m"), robot.height.min());
-        metrics.set(format!("{p}tilt_max_rad"), robot.tilt.max());
-        metrics.set(format!("{p}speed_max_mps"), robot.speed.max());
-        metrics.set(format!("{p}lateral_speed_max_mps"), robot.lateral_speed.max());
-        metrics.set(format!("{p}foot_force_sum_mean_n"), robot.foot_force.mean());
-        robot.tracking.write(p, &mut metrics);
-    }
-    if world.rod.is_some() {
-        metrics.set("rod_joint_gap_max_m", rod_gap.max());
-    }
-    if let Some(team) = &team_tracking {
-        team.write(&mut metrics);
-    }
-    if hand.is_some() {
-        metrics.set("hand_force_rms_n", hand_force.rms());
-        metrics.set("hand_force_max_n", hand_force.max());
-    }
-    let fell = robots.iter().any(|r| r.fell_at.is_some());
-    metrics.set("fell", Some(f64::from(u8::from(fell))));
-    let criteria: Vec<CriterionResult> = scenario
-        .parsed_criteria
-        .iter()
-        .map(|c| {
-            let value = metrics.get(&c.metric).flatten();
-            CriterionResult {
-                metric: c.metric.clone(),
-                op: c.op.symbol(),
-                threshold: c.threshold,
-                value,
-                ok: value.is_some_and(|v| c.holds(v)),
-            }
-        })
-        .collect();
-    let passed = criteria.iter().all(|c| c.ok) && (!fell || scenario.expect_fall);
-
     if let Some(team) = team {
         for outcome in team.stop() {
             eprintln!("process {outcome}");
         }
     }
-    write_plots(&options.out_dir, &robots, &plot_gap, &plot_hand)?;
-    let digest = fnv1a(
-        &std::fs::read(&mcap_path)
-            .map_err(|e| RunError::Output(format!("{}: {e}", mcap_path.display())))?,
-    );
+    let plots: Vec<(&str, &RobotPlot)> =
+        robots.iter().map(|r| (r.name.as_str(), &r.plot)).collect();
+    figures::write(&options.out_dir, &plots, &rod.plot)?;
+
+    let mut metrics = Metrics::default();
+    for robot in &robots {
+        robot.trunk.write(&robot.prefix, &mut metrics);
+        robot.tracking.write(&robot.prefix, &mut metrics);
+    }
+    rod.write(&mut metrics);
+    let fell = robots.iter().any(|r| r.fell_at.is_some());
+    metrics.set("fell", Some(f64::from(u8::from(fell))));
+    let criteria = CriterionResult::judge(&scenario.parsed_criteria, &metrics);
+    let passed = criteria.iter().all(|c| c.ok) && (!fell || scenario.expect_fall);
+    let log_bytes = std::fs::read(&mcap_path)
+        .map_err(|source| RunError::Output { path: mcap_path.clone(), source })?;
     let summary = Summary {
         scenario: scenario.name(),
         scenario_file: scenario.file.display().to_string(),
@@ -764,114 +365,254 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         passed,
         metrics: metrics.iter().map(|(k, v)| (k.to_string(), v)).collect(),
         criteria,
-        digest: format!("{digest:016x}"),
+        digest: format!("{:016x}", fnv1a(&log_bytes)),
         controllers: robots
             .iter()
             .filter_map(|r| Some((r.name.clone(), r.controller.telemetry()?.counters)))
             .collect(),
     };
-    write_atomically(
-        &options.out_dir.join("summary.json"),
-        serde_json::to_string_pretty(&summary).expect("serialisable").as_bytes(),
-    )?;
+    summary.write(&options.out_dir)?;
     Ok(summary)
 }
 
-fn write_plots(
-    dir: &Path,
-    robots: &[RobotRun],
-    gap: &[(f64, f64)],
-    hand: &[(f64, f64)],
-) -> Result<(), RunError> {
-    for robot in robots {
-        let p = &robot.plot;
-        let name = &robot.name;
-        // The paper's figures: height against its TAPS target, the velocity response against
-        // the command, each applied force against its estimate.
-        plots::stacked(
-            &dir.join(format!("{name}_base.svg")),
-            &format!("{name}: trunk"),
-            &[
-                (
-                    "height [m]",
-                    vec![Series::new("z", &p.height), Series::new("z target", &p.target_height)],
-                ),
-                (
-                    "velocity x (G) [m/s]",
-                    vec![
-                        Series::new("v_x", &p.velocity[0]),
-                        Series::new("v̂_x estimated", &p.estimated_velocity[0]),
-                        Series::new("v_x commanded", &p.commanded_velocity[0]),
-                    ],
-                ),
-                (
-                    "velocity y (G) [m/s]",
-                    vec![
-                        Series::new("v_y", &p.velocity[1]),
-                        Series::new("v̂_y estimated", &p.estimated_velocity[1]),
-                        Series::new("v_y commanded", &p.commanded_velocity[1]),
-                    ],
-                ),
-            ],
-        )?;
-        let axis = |k: usize, label: &'static str| {
-            (
-                label,
-                vec![
-                    Series::new("applied", &p.force[k]),
-                    Series::new("estimated", &p.estimated_force[k]),
-                ],
-            )
-        };
-        plots::stacked(
-            &dir.join(format!("{name}_forces.svg")),
-            &format!("{name}: external force on the trunk (G), applied and estimated"),
-            &[
-                axis(0, "F_x [N]"),
-                axis(1, "F_y [N]"),
-                axis(2, "F_z [N]"),
-                ("ground reaction, sum of normals [N]", vec![Series::new("ΣF_n", &p.feet)]),
-            ],
-        )?;
-        if !p.stability_margin.is_empty() {
-            let mut panels = vec![
-                ("TAPS stability margin h [m]", vec![Series::new("h", &p.stability_margin)]),
-                ("gait period t_g [s]", vec![Series::new("t_g", &p.gait_period)]),
-            ];
-            if !p.obstacle_distance.is_empty() {
-                panels.push((
-                    "distance to the nearest obstacle [m]",
-                    vec![Series::new("d", &p.obstacle_distance)],
-                ));
+impl RobotRun {
+    /// Robot `i` of `scenario` at the simulator's initial state: its controller (in this
+    /// process, or its follower process in `team`), port, command source and channels.
+    fn new(
+        scenario: &ValidScenario,
+        i: usize,
+        sim: &dyn Simulator,
+        seed: u64,
+        team: Option<&Team>,
+        drives: &[Option<usize>],
+        log: &mut Recording,
+    ) -> Result<Self, RunError> {
+        let world = scenario.world();
+        let (spec, scenario_robot, dt) = (&world.robots[i], &scenario.robots[i], world.dt);
+        // Built once in validation; a fresh one per run, since a controller has state.
+        let built = controller::build(&scenario_robot.controller, &spec.model)
+            .map_err(|source| RunError::ControllerBuild { robot: spec.name.clone(), source })?;
+        let controller = match (team, &scenario_robot.controller) {
+            (Some(team), ControllerSpec::Follower { .. }) => {
+                Box::new(team.remote(&spec.name, built.controller.rate_hz())?)
+                    as Box<dyn Controller>
             }
-            plots::stacked(
-                &dir.join(format!("{name}_compliance.svg")),
-                &format!("{name}: TAPS and CBF"),
-                &panels,
-            )?;
+            _ => built.controller,
+        };
+        let port = SimulatedRobot::new(
+            i,
+            &sim.robot_state(i),
+            ImuSensor::new(site(&spec.model, "imu"), world.gravity),
+            dt,
+            scenario.sensors.noise.clone(),
+            Rng::new(seed, 200 + i as u64),
+            scenario
+                .latency
+                .as_ref()
+                .map(|l| LatencyLine::new(l, dt, Rng::new(seed, 100 + i as u64))),
+        );
+        let lidar =
+            scenario.sensors.lidar.as_ref().map(|l| {
+                (LidarSensor::new(site(&spec.model, "lidar"), l), Gate::new(l.rate_hz, dt))
+            });
+        let commands = match team {
+            Some(team) if drives.contains(&Some(i)) => {
+                Commands::Driven(team.vendor_commands(&spec.name)?)
+            }
+            _ => scenario.script(i).cloned().map_or(Commands::None, Commands::Script),
+        };
+        Ok(Self {
+            name: spec.name.clone(),
+            prefix: if world.robots.len() > 1 { format!("{}.", spec.name) } else { String::new() },
+            control_gate: Gate::new(controller.rate_hz(), dt),
+            controller,
+            command: JointCommand::OFF,
+            port,
+            commands,
+            tracking: Tracking::new(
+                scenario.tracking_after_s(),
+                scenario.settle_s(),
+                built.averaging_s,
+            ),
+            channels: log.robot(&spec.name, lidar.is_some())?,
+            lidar,
+            external_force: Vector3::zeros(),
+            external_torque: Vector3::zeros(),
+            trunk: TrunkStats::default(),
+            fell_at: None,
+            plot: RobotPlot::default(),
+        })
+    }
+
+    /// One controller tick at `t` on the port's sensors and the leader's command; a controller
+    /// that can no longer control, or answers with a non-finite command, ends the run.
+    fn control(&mut self, t: f64) -> Result<(), RunError> {
+        let sensors = self.port.sensors(t);
+        let leader = self.commands.input(t);
+        self.controller.tick(&sensors, &leader, &mut self.command);
+        let failure = match self.controller.failure() {
+            Some(failure) => Some(failure),
+            None => (!self.command.is_finite()).then_some(ControllerFailure::NonFiniteCommand),
+        };
+        match failure {
+            Some(failure) => {
+                Err(RunError::Controller { robot: self.name.clone(), time: t, failure })
+            }
+            None => Ok(()),
         }
     }
-    if !gap.is_empty() {
-        let mut panels = vec![("rod joint gap [m]", vec![Series::new("gap", gap)])];
-        if !hand.is_empty() {
-            panels.push(("largest hand force so far [N]", vec![Series::new("|F_hand|", hand)]));
+
+    /// A truth sample at `t`: recorded, measured (after `settle_s`, before a fall), tracked
+    /// and plotted with the controller's own view. Returns whether the robot has just fallen.
+    fn observe(
+        &mut self,
+        log: &mut Recording,
+        t: f64,
+        state: &crate::sim::RobotState,
+        contacts: &crate::sim::FootContacts,
+        non_foot_contact: bool,
+        settle_s: f64,
+    ) -> Result<bool, RunError> {
+        let truth =
+            Truth { state, contacts, force: self.external_force, torque: self.external_torque };
+        log.truth(&self.channels, t, &truth)?;
+        let c = &state.config;
+        let fell = has_fallen(c, non_foot_contact) && self.fell_at.is_none();
+        if fell {
+            self.fell_at = Some(t);
         }
-        plots::stacked(&dir.join("rod.svg"), "rod", &panels)?;
+        let v = state.world_linear_velocity();
+        let feet: f64 = contacts.force.iter().map(|f| f.z).sum();
+        if t >= settle_s && self.fell_at.is_none() {
+            self.trunk.add(state, feet);
+        }
+        let command = self.commands.input(t).command;
+        let yaw = c.orientation.euler_angles().2;
+        self.tracking.sample(
+            &TruthSample {
+                time_s: t,
+                position: c.position,
+                velocity: v,
+                yaw,
+                yaw_rate: state.world_angular_velocity().z,
+            },
+            command,
+        );
+        if let Some(telemetry) = self.controller.telemetry() {
+            self.tracking.observe(t, &telemetry, &self.external_force);
+            log.estimate(&self.channels, t, &telemetry)?;
+            self.plot.estimate(t, &telemetry);
+        }
+        // The command turned into the world frame, to read against the world velocity.
+        let commanded = Rotation2::new(yaw) * Vector2::new(command.vx, command.vy);
+        self.plot.truth(t, c.position.z, &v, &commanded, &self.external_force, feet);
+        Ok(fell)
     }
-    Ok(())
 }
 
-/// Writes a file through a temporary name, so that a reader never sees half of it.
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes)
-        .and_then(|()| std::fs::rename(&tmp, path))
-        .map_err(|e| RunError::Output(format!("{}: {e}", path.display())))
+/// The rod and what holds its far end: the hand's force, the rod's joint gap, and the team's
+/// tracking of its leader (a robot or the hand).
+struct RodRun<'a> {
+    channel: Option<tandem_shared::recorder::Channel<tandem_shared::msg::tandem_msgs::Scalars>>,
+    rod: Option<crate::sim::RodSpec>,
+    hand: Option<&'a Hand>,
+    hand_start: Option<Vector3<f64>>,
+    rod_weight_n: f64,
+    gap: Stats,
+    hand_force: Stats,
+    team: Option<TeamTracking>,
+    plot: RodPlot,
 }
 
-/// FNV-1a, 64 bits: a stable digest (std's hasher may change between Rust releases).
-pub fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes
-        .iter()
-        .fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3))
+impl<'a> RodRun<'a> {
+    /// The rod of `scenario`, if it has one, with its channel.
+    fn new(
+        scenario: &'a ValidScenario,
+        sim: &dyn Simulator,
+        log: &mut Recording,
+    ) -> Result<Self, RunError> {
+        let world = scenario.world();
+        Ok(Self {
+            channel: if world.rod.is_some() { Some(log.rod_channel()?) } else { None },
+            rod: world.rod,
+            hand: scenario
+                .hand
+                .as_ref()
+                .filter(|_| matches!(world.rod.map(|r| r.end), Some(RodEnd::Hand))),
+            hand_start: sim.rod_ends().map(|(_, end)| end),
+            rod_weight_n: world.rod.map_or(0.0, |r| r.mass * world.gravity),
+            gap: Stats::default(),
+            hand_force: Stats::default(),
+            team: world
+                .rod
+                .map(|_| TeamTracking::new(scenario.tracking_after_s(), scenario.settle_s())),
+            plot: RodPlot::default(),
+        })
+    }
+
+    /// The hand's force on the rod's far end at `t` (counted once `measured`).
+    fn apply_hand(&mut self, sim: &mut dyn Simulator, t: f64, measured: bool) {
+        if let (Some(hand), Some(start), Some((_, end))) =
+            (self.hand, self.hand_start, sim.rod_ends())
+        {
+            let (offset, velocity) = hand.path.offset_at(t);
+            let end_velocity = sim.point_velocity(BodyRef::Rod, end);
+            let force =
+                hand.force((start + offset, velocity), (end, end_velocity), self.rod_weight_n);
+            sim.add_force(BodyRef::Rod, force, end);
+            if measured {
+                self.hand_force.add(force.norm());
+            }
+        }
+    }
+
+    /// A truth sample at `t` (measured once `measured`): the joint gap recorded and plotted,
+    /// the team's tracking of its leader.
+    fn observe(
+        &mut self,
+        log: &mut Recording,
+        sim: &dyn Simulator,
+        t: f64,
+        measured: bool,
+    ) -> Result<(), RunError> {
+        if let Some(channel) = &self.channel {
+            let gap = sim.rod_joint_gaps().iter().copied().fold(0.0, f64::max);
+            if measured {
+                self.gap.add(gap);
+            }
+            self.plot.gap.push((t, gap));
+            log.rod(channel, t, gap, self.hand_force.max())?;
+        }
+        if let (Some(team), Some(rod)) = (&mut self.team, &self.rod) {
+            let leader = match rod.end {
+                RodEnd::Robot { robot, .. } => Some(sim.robot_state(robot).config.position),
+                RodEnd::Hand => self
+                    .hand
+                    .zip(self.hand_start)
+                    .map(|(hand, start)| start + hand.path.offset_at(t).0),
+            };
+            if let Some(leader) = leader {
+                let follower = sim.robot_state(rod.robot).config.position;
+                team.sample(t, &follower, &leader, sim.rod_mount_force());
+            }
+        }
+        if self.hand.is_some() {
+            self.plot.hand.push((t, self.hand_force.max().unwrap_or(0.0)));
+        }
+        Ok(())
+    }
+
+    /// The rod's metrics.
+    fn write(&self, metrics: &mut Metrics) {
+        if self.rod.is_some() {
+            metrics.set("rod_joint_gap_max_m", self.gap.max());
+        }
+        if let Some(team) = &self.team {
+            team.write(metrics);
+        }
+        if self.hand.is_some() {
+            metrics.set("hand_force_rms_n", self.hand_force.rms());
+            metrics.set("hand_force_max_n", self.hand_force.max());
+        }
+    }
 }

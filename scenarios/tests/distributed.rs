@@ -5,8 +5,9 @@
 
 use std::path::{Path, PathBuf};
 use tandem_scenarios::distributed::DistributedOptions;
-use tandem_scenarios::runner::{self, Backend, RunOptions, Summary};
+use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::{Scenario, ValidScenario};
+use tandem_scenarios::summary::Summary;
 
 /// A port whose successor is free too (the simulator's and the follower's).
 fn free_port_pair() -> u16 {

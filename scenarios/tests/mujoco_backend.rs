@@ -148,7 +148,7 @@ fn out_dir(name: &str) -> PathBuf {
     dir
 }
 
-fn run_case(case: &str, backend: Backend) -> runner::Summary {
+fn run_case(case: &str, backend: Backend) -> tandem_scenarios::summary::Summary {
     let scenario = Scenario::from_file(&catalog::cases_dir().join(format!("{case}.toml"))).unwrap();
     let name = format!("{case}-{backend:?}");
     let options = RunOptions {
