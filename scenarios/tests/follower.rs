@@ -17,11 +17,12 @@ use tandem_shared::command::VelocityCommand;
 
 /// The follower's shipped scenarios (locomotion, then the paper's experiments); each must pass
 /// on rapier.
-const FOLLOWER_CASES: [&str; 13] = [
+const FOLLOWER_CASES: [&str; 14] = [
     "trot-in-place",
     "walk-forward",
     "walk-lateral",
     "turn",
+    "walk-turn",
     "push-recovery",
     "paper-push-recovery",
     "paper-circular-force",

@@ -231,6 +231,11 @@ mod tests {
         assert!((law.acceleration(&push, normal).x - 1.0).abs() < 1e-12, "a_max at rest");
         let v = settle(push, normal, Vector2::new(1.0, 1.0), 30.0);
         assert!((v.x - 1.0).abs() < 1e-6, "v_max in steady state: {v}");
+        // Per axis: with v_max,y = 0.6 (the default), K_b,y = a_max / 0.6 and the same push
+        // sideways settles at exactly v_max,y, not at a_max / K_b,x = 1 m/s clamped.
+        let sideways = Vector2::new(0.0, f_max + law.params().dead_band_n);
+        let v = settle(sideways, normal, Vector2::new(1.0, 0.6), 30.0);
+        assert!((v.y - 0.6).abs() < 1e-6 && v.x.abs() < 1e-12, "v_max,y in steady state: {v}");
     }
 
     #[test]

@@ -1,18 +1,29 @@
 //! Acceleration-limited base reference generation (paper Section II-D, Eq. velocity_update, with
 //! the acceleration of Eq. acc_admittance and the saturation of Section III).
 //!
-//! Each tick the compliance stage hands over the commanded acceleration in the base frame,
-//! a′ = K_b (v_cmd − ṙ_d) + K_f F̂ (its tracking part is [`BasePlanner::tracking_acceleration`],
-//! ṙ_d expressed in B by the desired yaw), already filtered by the CBF; a′ is clamped per
-//! component to ±a_max in B (as the paper clamps), rotated by yaw into G, and integrated:
+//! The reference velocity lives in the heading frame H (yaw only, the desired yaw), where the
+//! leader's commands and the paper's limits are given: v_H = R(ψ_d)ᵀ ṙ_d. Each tick the
+//! compliance stage hands over the commanded acceleration a′ = K_b ⊙ (v_cmd − v_H) + K_f F̂ in H
+//! (its tracking part is [`BasePlanner::tracking_acceleration`]), already filtered by the CBF;
+//! a′ is clamped per component to ±a_max (as the paper clamps) and integrated:
 //!
-//! - ṙ_d,k = clamp(ṙ_d,k−1 + a Δt, ±v_max) per component in G;
-//! - r_d,k = r_d,k−1 + ṙ_d,k−1 Δt + ½ a Δt² (the paper writes ṙ_d,k here, which counts the
-//!   acceleration twice; this is the exact update for constant acceleration over the tick);
-//! - then ṙ_d,k is saturated within ±δ_v of the estimated velocity per component (Section III),
-//!   so a pushed robot's reference does not run away from it.
+//! - v_H,k = clamp(v_H,k−1 + a Δt, ±v_max) per component in H;
+//! - r_d,k = r_d,k−1 + R(ψ_d,k−1) (v_H,k−1 Δt + ½ a Δt²) (the paper writes ṙ_d,k here, which
+//!   counts the acceleration twice; this is the exact update for constant acceleration over the
+//!   tick, to first order in the tick's turn);
+//! - then v_H,k is saturated within ±δ_v of the estimated velocity in H per component (Section
+//!   III), so a pushed robot's reference does not run away from it;
+//! - ṙ_d,k = R(ψ_d,k) v_H,k, and the reference acceleration is R(ψ_d) (a + ψ̇_d ẑ × v_H).
 //!
-//! Yaw follows the commanded yaw rate through the same rate limit (the paper plans x, y only).
+//! The paper plans in a fixed frame. While the robot turns, a velocity held in G falls behind the
+//! heading: with K_b = 1 /s a steady turn at 0.5 rad/s leaves it atan(0.5 / K_b) ≈ 27° behind
+//! the command, which a joystick user walking and turning meets at once. In H a steady command
+//! is tracked exactly; without a turn both are the same. K_b = a_max / v_max is the paper's rule
+//! per axis, so a push of |F|max settles at v_max on each axis (`planner.k_b` may set one gain
+//! for both).
+//!
+//! Yaw follows the commanded yaw rate through the same rate limit with the x axis's K_b (the
+//! paper plans x, y only).
 
 use crate::config::{ConfigError, check, non_negative, positive};
 use nalgebra::{Rotation2, Vector2};
@@ -25,7 +36,8 @@ pub struct BasePlannerParams {
     pub max_acceleration_mps2: [f64; 2],
     /// Per-component velocity limit v_max (x, y in G) [m/s].
     pub max_velocity_mps: [f64; 2],
-    /// Velocity-tracking gain K_b [1/s]; 0 takes the paper's a_max / v_max ([`Self::k_b`]).
+    /// Velocity-tracking gain K_b on both axes [1/s]; 0 takes the paper's a_max / v_max per axis
+    /// ([`Self::k_b`]).
     pub k_b: f64,
     /// Half-width δ_v of the band around the estimated velocity [m/s].
     pub velocity_band_mps: f64,
@@ -59,13 +71,13 @@ impl BasePlannerParams {
         Vector2::from(self.max_velocity_mps)
     }
 
-    /// The gain in force: `k_b` when set, else the paper's K_b = a_max / v_max (Eq. after
-    /// acc_admittance) from the x components.
-    pub fn k_b(&self) -> f64 {
+    /// The gains in force per axis (x, y in H): `k_b` on both when set, else the paper's
+    /// K_b = a_max / v_max (Eq. after acc_admittance) per axis [1/s].
+    pub fn k_b(&self) -> Vector2<f64> {
         if self.k_b > 0.0 {
-            self.k_b
+            Vector2::repeat(self.k_b)
         } else {
-            self.max_acceleration_mps2[0] / self.max_velocity_mps[0]
+            self.max_acceleration().component_div(&self.max_velocity())
         }
     }
 
@@ -94,7 +106,7 @@ impl BasePlannerParams {
 /// What the planner is told each tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlannerInput {
-    /// The commanded acceleration a′ (x, y in B): tracking, admittance and the CBF's
+    /// The commanded acceleration a′ (x, y in H): tracking, admittance and the CBF's
     /// correction, before the clamp [m/s²].
     pub acceleration: Vector2<f64>,
     /// The commanded yaw rate [rad/s].
@@ -122,8 +134,10 @@ pub struct BaseReference {
 #[derive(Debug, Clone, PartialEq)]
 pub struct BasePlanner {
     params: BasePlannerParams,
-    /// K_b in force ([`BasePlannerParams::k_b`]).
-    k_b: f64,
+    /// K_b in force per axis ([`BasePlannerParams::k_b`]).
+    k_b: Vector2<f64>,
+    /// v_H, the reference velocity in the heading frame [m/s].
+    heading_velocity: Vector2<f64>,
     reference: BaseReference,
 }
 
@@ -133,6 +147,7 @@ impl BasePlanner {
         Self {
             params,
             k_b: params.k_b(),
+            heading_velocity: Vector2::zeros(),
             reference: BaseReference {
                 position,
                 velocity: Vector2::zeros(),
@@ -148,8 +163,15 @@ impl BasePlanner {
         &self.reference
     }
 
-    /// Re-anchors the reference at a pose (e.g. the estimate, after a fall or at start).
+    /// The reference velocity in the heading frame, v_H [m/s].
+    pub fn heading_velocity(&self) -> Vector2<f64> {
+        self.heading_velocity
+    }
+
+    /// Re-anchors the reference at a pose and a velocity in G (e.g. the estimate, after a fall
+    /// or at start).
     pub fn reset(&mut self, position: Vector2<f64>, velocity: Vector2<f64>, yaw: f64) {
+        self.heading_velocity = Rotation2::new(yaw).inverse() * velocity;
         self.reference = BaseReference {
             position,
             velocity,
@@ -159,34 +181,35 @@ impl BasePlanner {
         };
     }
 
-    /// The tracking part of the commanded acceleration, K_b (v_cmd − ṙ_d) in B (the heading
-    /// frame of the desired yaw): the caller adds the admittance term and filters the sum.
+    /// The tracking part of the commanded acceleration, K_b ⊙ (v_cmd − v_H) in H: the caller
+    /// adds the admittance term and filters the sum.
     pub fn tracking_acceleration(&self, velocity_command: &Vector2<f64>) -> Vector2<f64> {
-        let r = &self.reference;
-        (velocity_command - Rotation2::new(r.yaw).inverse() * r.velocity) * self.k_b
+        (velocity_command - self.heading_velocity).component_mul(&self.k_b)
     }
 
-    /// One tick of `dt` seconds.
+    /// One tick of `dt` seconds (module doc).
     pub fn step(&mut self, input: &PlannerInput, dt: f64) -> &BaseReference {
         let p = &self.params;
         let r = &mut self.reference;
-        let yaw = Rotation2::new(r.yaw);
-        let clamped_b = input.acceleration.zip_map(&p.max_acceleration(), |a, m| a.clamp(-m, m));
-        let a = yaw * clamped_b;
-        let previous_velocity = r.velocity;
-        let velocity =
-            (previous_velocity + a * dt).zip_map(&p.max_velocity(), |v, m| v.clamp(-m, m));
-        r.position += previous_velocity * dt + a * (0.5 * dt * dt);
+        let heading = Rotation2::new(r.yaw);
+        let a = input.acceleration.zip_map(&p.max_acceleration(), |a, m| a.clamp(-m, m));
+        let previous = self.heading_velocity;
+        let velocity = (previous + a * dt).zip_map(&p.max_velocity(), |v, m| v.clamp(-m, m));
+        let estimated = heading.inverse() * input.estimated_velocity;
         let band = p.velocity_band_mps;
-        r.velocity =
-            velocity.zip_map(&input.estimated_velocity, |v, e| v.clamp(e - band, e + band));
-        r.acceleration = a;
-        let yaw_acceleration = ((input.yaw_rate_command - r.yaw_rate) * self.k_b)
+        let velocity = velocity.zip_map(&estimated, |v, e| v.clamp(e - band, e + band));
+        r.position += heading * (previous * dt + a * (0.5 * dt * dt));
+        let yaw_acceleration = ((input.yaw_rate_command - r.yaw_rate) * self.k_b.x)
             .clamp(-p.max_yaw_acceleration_radps2, p.max_yaw_acceleration_radps2);
         let previous_rate = r.yaw_rate;
         r.yaw_rate = (previous_rate + yaw_acceleration * dt)
             .clamp(-p.max_yaw_rate_radps, p.max_yaw_rate_radps);
         r.yaw += previous_rate * dt + 0.5 * yaw_acceleration * dt * dt;
+        self.heading_velocity = velocity;
+        let heading = Rotation2::new(r.yaw);
+        r.velocity = heading * velocity;
+        // d/dt R(ψ) v_H = R(ψ) (v̇_H + ψ̇ ẑ × v_H).
+        r.acceleration = heading * (a + Vector2::new(-velocity.y, velocity.x) * r.yaw_rate);
         &self.reference
     }
 }
@@ -257,9 +280,10 @@ mod tests {
         for _ in 0..3000 {
             let v0 = planner.reference().velocity;
             let r = *input.step(&mut planner, dt);
-            let a_b = Rotation2::new(0.7).inverse() * r.acceleration;
-            assert!(a_b.x.abs() <= 1.0 + 1e-12 && a_b.y.abs() <= 0.8 + 1e-12, "{a_b}");
-            assert!(r.velocity.x.abs() <= 1.0 + 1e-12 && r.velocity.y.abs() <= 0.5 + 1e-12);
+            let (a_h, v_h) = (Rotation2::new(-0.7) * r.acceleration, planner.heading_velocity());
+            assert!(a_h.x.abs() <= 1.0 + 1e-12 && a_h.y.abs() <= 0.8 + 1e-12, "{a_h}");
+            assert!(v_h.x.abs() <= 1.0 + 1e-12 && v_h.y.abs() <= 0.5 + 1e-12, "{v_h}");
+            assert!((Rotation2::new(0.7) * v_h - r.velocity).norm() < 1e-12);
             expected_position += v0 * dt + r.acceleration * (0.5 * dt * dt);
             assert!((r.position - expected_position).norm() < 1e-12);
         }
@@ -278,6 +302,44 @@ mod tests {
             v.x.abs() < 1e-6 && (v.y - 0.3).abs() < 1e-3,
             "forward in B is +y in G at 90°: {v}"
         );
+    }
+
+    #[test]
+    fn a_steady_walk_and_turn_is_tracked_in_the_heading_frame_without_lag() {
+        let mut planner = BasePlanner::new(params(), Vector2::zeros(), 0.0);
+        let mut input = tracking(Vector2::new(0.4, 0.2));
+        input.yaw_rate_command = 0.5;
+        let dt = 0.002;
+        for _ in 0..10_000 {
+            input.step(&mut planner, dt);
+        }
+        let r = *planner.reference();
+        assert!((r.yaw_rate - 0.5).abs() < 1e-6);
+        // In H the command, exactly; in G the same velocity turned by the heading.
+        assert!((planner.heading_velocity() - Vector2::new(0.4, 0.2)).norm() < 1e-9);
+        let expected = Rotation2::new(r.yaw) * Vector2::new(0.4, 0.2);
+        assert!((r.velocity - expected).norm() < 1e-9, "{} vs {expected}", r.velocity);
+        // The acceleration is the centripetal one, ψ̇ ẑ × ṙ_d, perpendicular to the velocity (a
+        // velocity held in G would have lagged the heading by atan(ψ̇ / K_b) = atan(0.5)).
+        let centripetal = Vector2::new(-r.velocity.y, r.velocity.x) * r.yaw_rate;
+        assert!((r.acceleration - centripetal).norm() < 1e-9, "{}", r.acceleration);
+    }
+
+    #[test]
+    fn k_b_is_the_papers_rule_per_axis_unless_set() {
+        let p = params();
+        assert_eq!(p.k_b(), Vector2::new(1.0 / 1.0, 0.8 / 0.5));
+        let set = BasePlannerParams { k_b: 2.0, ..p };
+        assert_eq!(set.k_b(), Vector2::new(2.0, 2.0));
+        // First order on each axis with its own gain: v_y(t) = v (1 − e^{−K_b,y t}).
+        let mut planner = BasePlanner::new(p, Vector2::zeros(), 0.3);
+        let input = tracking(Vector2::new(0.0, 0.1));
+        for _ in 0..500 {
+            input.step(&mut planner, 0.002);
+        }
+        let expected = 0.1 * (1.0 - (-1.6f64 * 1.0).exp());
+        let v = planner.heading_velocity();
+        assert!((v.y - expected).abs() < 2e-3 && v.x.abs() < 1e-12, "{v}");
     }
 
     #[test]

@@ -131,10 +131,10 @@ impl Compliance {
         dt: f64,
     ) -> ComplianceOutput {
         let wrench = &estimate.wrench;
-        // |F|max = μ N from the estimated normal forces; beyond it for long, a controlled stop
-        // (once the tare is taken: before it, the wrench still holds the robot's own bias). The
-        // guard compares F̂, which is low-passed, with an N low-passed alike: the raw sum jumps
-        // by half at every touchdown and would reset the guard's count.
+        // |F|max = μ N from the estimated normal forces, for K_f and the guard; beyond it for
+        // long, a controlled stop (once the tare is taken: before it, the wrench still holds the
+        // robot's own bias). F̂ is low-passed, so N is low-passed alike: the raw sum jumps by
+        // half at every touchdown, which would make K_f jump and reset the guard's count.
         let mut smooth_normal = [estimate.total_normal_n];
         self.normal_filter.filter(&[estimate.total_normal_n], &mut smooth_normal);
         let max_force = self.admittance.max_force(smooth_normal[0]);
@@ -161,10 +161,8 @@ impl Compliance {
         // tare is taken, and not in the controlled stop.
         let heading = Rotation2::new(self.planner.reference().yaw);
         let admittance = if self.admittance_enabled && compliant && !overloaded {
-            self.admittance.acceleration(
-                &(heading.inverse() * wrench.base_force.xy()),
-                estimate.total_normal_n,
-            )
+            self.admittance
+                .acceleration(&(heading.inverse() * wrench.base_force.xy()), smooth_normal[0])
         } else {
             Vector2::zeros()
         };

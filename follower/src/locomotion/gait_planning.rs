@@ -136,7 +136,11 @@ impl GaitPlanning {
         let com_velocity = estimate.com_velocity;
         // TAPS and Algorithm 1: the margin of the COM in the polygon of the estimated feet.
         let feet_xy = estimate.state.feet.map(|f| f.xy());
-        let polygon = taps::polygon(&feet_xy, self.scheduler.stance_fraction());
+        // Standing, every foot is down all the time: the time-averaged polygon is the feet's
+        // own (φ_st = 1), not the trot's.
+        let stance_fraction =
+            if schedule.standing { 1.0 } else { self.scheduler.stance_fraction() };
+        let polygon = taps::polygon(&feet_xy, stance_fraction);
         let taps = *self.taps.update(taps::margin(&polygon, &com.xy()), self.reach_limited, dt);
         self.scheduler.set_period(taps.period_s);
         let body_height = taps.height_m;
