@@ -10,7 +10,6 @@ use crate::runner::RunError;
 use crate::sim::{FootContacts, RobotState};
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
-use tandem_follower::Configuration;
 use tandem_follower::port::{JointReadings, Telemetry};
 use tandem_follower::process::robot_port::{self, vector3 as vec3};
 use tandem_shared::command::JointCommand;
@@ -74,7 +73,8 @@ fn nanos(t: f64) -> u64 {
     (t * 1e9).round() as u64
 }
 
-fn odometry(t: f64, c: &Configuration, state: &RobotState) -> Odometry {
+fn odometry(t: f64, state: &RobotState) -> Odometry {
+    let c = &state.config;
     Odometry {
         header: frame(t, "world"),
         child_frame_id: "base".into(),
@@ -177,7 +177,7 @@ impl Recording {
     ) -> Result<(), RunError> {
         let time = nanos(t);
         let log = &mut self.log;
-        log.write(&robot.odometry, time, &odometry(t, &truth.state.config, truth.state))?;
+        log.write(&robot.odometry, time, &odometry(t, truth.state))?;
         log.write(
             &robot.contacts,
             time,

@@ -15,7 +15,9 @@ use crate::recording::{Recording, RobotChannels, Truth};
 use crate::remote::VendorCommands;
 use crate::scenario::{ControllerSpec, Hand, ScenarioError, ValidScenario};
 use crate::sensors::{Gate, ImuSensor, LidarSensor};
-use crate::sim::{BodyRef, RodEnd, SimError, Simulator, WorldSpec};
+use crate::sim::{
+    BodyRef, FootContacts, RobotState, RodEnd, RodSpec, SimError, Simulator, WorldSpec,
+};
 use crate::sim_robot::SimulatedRobot;
 use crate::summary::{CriterionResult, Summary, TrunkStats, Versions, fnv1a};
 use crate::team::TeamTracking;
@@ -28,7 +30,8 @@ use tandem_follower::model::RobotModel;
 use tandem_follower::port::ControllerFailure;
 use tandem_leader::script::CommandScript;
 use tandem_shared::command::JointCommand;
-use tandem_shared::recorder::RecorderError;
+use tandem_shared::msg::tandem_msgs::Scalars;
+use tandem_shared::recorder::{Channel, RecorderError};
 use tandem_shared::transport::TransportError;
 
 /// Which physics backend runs the scenario.
@@ -468,8 +471,8 @@ impl RobotRun {
         &mut self,
         log: &mut Recording,
         t: f64,
-        state: &crate::sim::RobotState,
-        contacts: &crate::sim::FootContacts,
+        state: &RobotState,
+        contacts: &FootContacts,
         non_foot_contact: bool,
         settle_s: f64,
     ) -> Result<bool, RunError> {
@@ -513,8 +516,8 @@ impl RobotRun {
 /// The rod and what holds its far end: the hand's force, the rod's joint gap, and the team's
 /// tracking of its leader (a robot or the hand).
 struct RodRun<'a> {
-    channel: Option<tandem_shared::recorder::Channel<tandem_shared::msg::tandem_msgs::Scalars>>,
-    rod: Option<crate::sim::RodSpec>,
+    channel: Option<Channel<Scalars>>,
+    rod: Option<RodSpec>,
     hand: Option<&'a Hand>,
     hand_start: Option<Vector3<f64>>,
     rod_weight_n: f64,

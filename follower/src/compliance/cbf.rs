@@ -69,6 +69,7 @@
 //! Without an obstacle the nominal passes unchanged and `obstacle` is false; `h`, `gamma` and
 //! `distance_m` are then `f64::MAX` (finite, but meaningless: test `obstacle` first).
 
+use crate::config::{non_negative, positive};
 use nalgebra::{Isometry3, Point3, Vector2, Vector3};
 
 /// Horizontal offsets shorter than this have no direction [m].
@@ -238,14 +239,6 @@ fn check(
     value: f64,
 ) -> Result<(), InvalidCbfParam> {
     if ok { Ok(()) } else { Err(InvalidCbfParam { field, rule, value }) }
-}
-
-fn positive(v: f64) -> bool {
-    v.is_finite() && v > 0.0
-}
-
-fn non_negative(v: f64) -> bool {
-    v.is_finite() && v >= 0.0
 }
 
 /// The barrier and its Lie derivatives at one state (Eq. H and lyapunov_values).
