@@ -1,6 +1,6 @@
 //! Cost of the base-wrench estimation of one control tick (paper Section II-C), criterion
 //! medians: everything the tick computes for it from (q, ν, τ), namely M(q) by CRBA, η(q, ν) by
-//! RNEA, J(q) at the contact points, (Jᵀ)⁻¹ by four 3×3 solves, the tare and the 3 Hz filter.
+//! RNEA, J(q) at the contact points, (Jᵀ)⁻¹ by four 3×3 solves, the bias and the 3 Hz filter.
 //!
 //! `cargo bench -p tandem-follower --bench wrench`
 //!
@@ -34,7 +34,7 @@ fn wrench(c: &mut Criterion) {
     let quad = Quadruped::go2();
     let acceleration = Vector3::new(0.1, -0.2, 0.05);
     for (name, inertial_terms) in [
-        ("wrench estimation per tick (default: inertial term, filter, tare)", true),
+        ("wrench estimation per tick (default: inertial term, filter, bias)", true),
         ("wrench estimation per tick (paper's form: no inertial term)", false),
     ] {
         let settings = WrenchParams { inertial_terms, ..WrenchParams::default() };
@@ -60,7 +60,6 @@ fn wrench(c: &mut Criterion) {
                         &rotation,
                         &acceleration,
                         1.0 / RATE_HZ,
-                        tick < 100,
                     )
                     .map(|estimate| estimate.base_force)
             })

@@ -77,7 +77,7 @@ pub struct TickReport {
     pub contact_probability: [f64; LEG_COUNT],
     /// The foot forces of the wrench estimator (G).
     pub foot_forces: [Vector3<f64>; LEG_COUNT],
-    /// The estimated external force on the base, filtered and tared (G) [N].
+    /// The estimated external force on the base, less the bias and filtered (G) [N].
     pub base_force: Vector3<f64>,
     /// TAPS: margin, gait period and base height.
     pub taps: TapsState,
@@ -301,7 +301,7 @@ impl Follower {
         let (t, dt) = (sensors.time_s, self.dt);
         let elapsed = t - *self.start_s.get_or_insert(t);
         let schedule = self.gait.schedule(elapsed, dt);
-        let estimate = self.estimation.update(&self.model, sensors, &schedule, elapsed, dt)?;
+        let estimate = self.estimation.update(&self.model, sensors, &schedule, dt)?;
         observer.stage_done(Stage::Estimation);
         let base = self.compliance.update(estimate, leader, t, elapsed, dt);
         observer.stage_done(Stage::Compliance);

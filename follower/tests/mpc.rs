@@ -145,9 +145,10 @@ fn node_matrices(settings: &MpcSettings, input: &MpcInput, k: usize) -> (Matrix1
     (a, b)
 }
 
-fn gravity_term(settings: &MpcSettings) -> Vector12 {
+/// b: gravity and the vertical external force, on the vertical velocity.
+fn gravity_term(settings: &MpcSettings, input: &MpcInput) -> Vector12 {
     let mut g = Vector12::zeros();
-    g[8] = -settings.dt * settings.gravity;
+    g[8] = settings.dt * (input.external_force_z_n / settings.mass - settings.gravity);
     g
 }
 
@@ -161,7 +162,7 @@ fn rollout(settings: &MpcSettings, input: &MpcInput, forces: &[Feet]) -> Vec<Vec
     let mut states = Vec::new();
     for (k, u) in forces.iter().enumerate() {
         let (a, b) = node_matrices(settings, input, k);
-        x = a * x + b * force_vector(u) + gravity_term(settings);
+        x = a * x + b * force_vector(u) + gravity_term(settings, input);
         states.push(x);
     }
     states
@@ -343,6 +344,36 @@ fn standing_symmetric_reproduces_the_static_closed_form() {
     }
 }
 
+/// A vertical external force at the COM (a load pulling down, a hand lifting) changes what the
+/// feet carry and nothing else: (m g − F_z)/4 on each foot of the symmetric stance is again an
+/// exact, zero-cost equilibrium, and the plan holds still; the rollout with the force in b
+/// reproduces the predicted states.
+#[test]
+fn a_vertical_external_force_is_carried_in_static_equilibrium() {
+    let settings = MpcSettings::go2();
+    let state = MpcState::at_rest(Vector3::new(0.1, 0.2, 0.28), 0.0);
+    let weight = settings.mass * settings.gravity;
+    for load in [-60.0, 40.0] {
+        let mut input = MpcInput::hold(settings.horizon, state, symmetric_feet(&state.position));
+        input.external_force_z_n = load;
+        let plan = solve(&settings, &input);
+        for forces in &plan.forces {
+            for f in forces {
+                let expected = Vector3::new(0.0, 0.0, (weight - load) / 4.0);
+                assert!((f - expected).norm() < 1e-4 * weight, "load {load}: {f:?}");
+            }
+        }
+        for s in &plan.states {
+            assert!((state_vector(s) - state_vector(&state)).amax() < 1e-6, "load {load}");
+        }
+        assert_states_match_rollout(&settings, &input, &plan, 1e-6);
+    }
+    let mut bad = MpcInput::hold(settings.horizon, state, symmetric_feet(&state.position));
+    bad.external_force_z_n = f64::NAN;
+    let mut mpc = ConvexMpc::new(settings.clone()).unwrap();
+    assert!(mpc.solve(&bad).is_err(), "a non-finite force is refused");
+}
+
 /// On the Go2's own feet, whose centre lies 4 cm behind the trunk COM, one plan is not an exact
 /// equilibrium (the cost trades a little drift for a more even share of the weight), but in
 /// closed loop on its own model, re-planned every Δt, the robot settles where the forces are
@@ -369,7 +400,7 @@ fn standing_go2_settles_into_static_equilibrium() {
             let (a, b) = node_matrices(&settings, &input, 0);
             let x = a * state_vector(&input.state)
                 + b * force_vector(&forces)
-                + gravity_term(&settings);
+                + gravity_term(&settings, &input);
             input.state = MpcState::from_slice(x.as_slice());
             forces = mpc.solve(&input).unwrap().forces[0];
         }
@@ -526,6 +557,7 @@ fn yawed(input: &MpcInput, angle: f64) -> MpcInput {
         reference: input.reference.iter().map(turn).collect(),
         contact: input.contact.clone(),
         feet: input.feet.iter().map(|f| f.map(|p| rz * p)).collect(),
+        external_force_z_n: input.external_force_z_n,
     }
 }
 

@@ -1,5 +1,7 @@
 //! Whether two sets of runs behave the same (`tandem-scenarios compare BEFORE AFTER`): the check
-//! a change that promises "no behaviour change" (a refactor, a faster solver) passes.
+//! a change that promises "no behaviour change" (a refactor, a faster solver) passes; and how
+//! the two backends agree on the same scenarios (`tandem-scenarios compare FILE… [--out DIR]`,
+//! [`across_backends`]).
 //!
 //! Each folder holds one sub-folder per run with its `summary.json`, as `tandem-scenarios run
 //! --out DIR/NAME` writes them. Runs are paired by scenario and backend. Two runs behave the same
@@ -8,6 +10,9 @@
 //! in both runs is the same). Wall time and real-time factor are reported beside, never compared:
 //! they are how fast, not what.
 
+use crate::runner::{self, Backend, RunError, RunOptions};
+use crate::scenario::Scenario;
+use crate::summary::Summary;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -37,6 +42,27 @@ pub enum CompareError {
         /// The folder.
         dir: PathBuf,
     },
+    /// A scenario could not be run on a backend.
+    #[error("{} on {backend:?}: {source}", file.display())]
+    Run {
+        /// The scenario file.
+        file: PathBuf,
+        /// The backend.
+        backend: Backend,
+        /// Why.
+        #[source]
+        source: Box<RunError>,
+    },
+}
+
+impl CompareError {
+    /// The process exit code: a run's own (2 bad input, 3 it failed), else 2 (bad input).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CompareError::Run { source, .. } => source.exit_code(),
+            _ => 2,
+        }
+    }
 }
 
 /// How far a metric may move and still be the same.
@@ -233,9 +259,132 @@ pub fn markdown(rows: &[RunRow], all: bool) -> String {
     out
 }
 
+/// One scenario run on both backends.
+#[derive(Debug, Clone)]
+pub struct BackendPair {
+    /// The scenario's name.
+    pub scenario: String,
+    /// Its run on rapier.
+    pub rapier: Summary,
+    /// Its run on MuJoCo.
+    pub mujoco: Summary,
+}
+
+/// Runs each scenario file on rapier and on MuJoCo, the two at once, into `out/NAME-rapier` and
+/// `out/NAME-mujoco`.
+pub fn across_backends(files: &[PathBuf], out: &Path) -> Result<Vec<BackendPair>, CompareError> {
+    let mut pairs = Vec::with_capacity(files.len());
+    for file in files {
+        let run = |backend: Backend| -> Result<Summary, CompareError> {
+            let failed = |source: RunError| CompareError::Run {
+                file: file.clone(),
+                backend,
+                source: Box::new(source),
+            };
+            let scenario = Scenario::from_file(file).map_err(|e| failed(e.into()))?;
+            let suffix = match backend {
+                Backend::Rapier => "rapier",
+                Backend::Mujoco => "mujoco",
+            };
+            let options = RunOptions {
+                backend,
+                seed: None,
+                out_dir: out.join(format!("{}-{suffix}", scenario.name())),
+                progress: false,
+                distributed: None,
+            };
+            runner::run(&scenario, &options).map_err(failed)
+        };
+        let (rapier, mujoco) = std::thread::scope(|scope| {
+            let mujoco = std::thread::Builder::new()
+                .name("tandem-compare-mujoco".into())
+                .spawn_scoped(scope, || run(Backend::Mujoco))
+                .expect("a thread for the MuJoCo run");
+            let rapier = run(Backend::Rapier);
+            (rapier, mujoco.join().expect("the MuJoCo run does not panic"))
+        });
+        let (rapier, mujoco) = (rapier?, mujoco?);
+        pairs.push(BackendPair { scenario: rapier.scenario.clone(), rapier, mujoco });
+    }
+    Ok(pairs)
+}
+
+/// |a − b| / max(|a|, |b|): 0 when equal, 1 when one is 0, up to 2 for opposite signs; `None`
+/// when either is missing.
+pub fn relative_difference(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    let (a, b) = (a.filter(|v| v.is_finite())?, b.filter(|v| v.is_finite())?);
+    let scale = a.abs().max(b.abs());
+    Some(if scale == 0.0 { 0.0 } else { (a - b).abs() / scale })
+}
+
+/// The backends side by side as Markdown: each scenario's outcome on both, then every metric
+/// with its relative difference, those beyond 10 % marked.
+pub fn backends_markdown(pairs: &[BackendPair]) -> String {
+    let mut out =
+        String::from("| scenario | rapier | MuJoCo | metrics beyond 10 % |\n|---|---|---|---|\n");
+    let outcome = |s: &Summary| {
+        format!(
+            "{}{}",
+            if s.passed { "passed" } else { "FAILED" },
+            if s.fell { ", fell" } else { "" }
+        )
+    };
+    let mut rows = String::from(
+        "\n| scenario | metric | rapier | MuJoCo | relative difference |\n|---|---|---|---|---|\n",
+    );
+    for pair in pairs {
+        let mut names: Vec<&String> =
+            pair.rapier.metrics.keys().chain(pair.mujoco.metrics.keys()).collect();
+        names.sort();
+        names.dedup();
+        let mut beyond = 0;
+        for name in names {
+            let r = pair.rapier.metrics.get(name).copied().flatten();
+            let m = pair.mujoco.metrics.get(name).copied().flatten();
+            let difference = relative_difference(r, m);
+            let mark = match difference {
+                Some(d) if d > 0.1 => {
+                    beyond += 1;
+                    format!("**{:.1} %**", 100.0 * d)
+                }
+                Some(d) => format!("{:.1} %", 100.0 * d),
+                None if r.is_none() && m.is_none() => "both missing".into(),
+                None => {
+                    beyond += 1;
+                    "**one missing**".into()
+                }
+            };
+            rows += &format!(
+                "| {} | {name} | {} | {} | {mark} |\n",
+                pair.scenario,
+                number(r),
+                number(m)
+            );
+        }
+        out += &format!(
+            "| {} | {} | {} | {beyond} |\n",
+            pair.scenario,
+            outcome(&pair.rapier),
+            outcome(&pair.mujoco)
+        );
+    }
+    out + &rows
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_relative_difference_is_symmetric_and_bounded() {
+        assert_eq!(relative_difference(Some(2.0), Some(1.0)), Some(0.5));
+        assert_eq!(relative_difference(Some(1.0), Some(2.0)), Some(0.5));
+        assert_eq!(relative_difference(Some(-1.0), Some(1.0)), Some(2.0));
+        assert_eq!(relative_difference(Some(0.0), Some(0.0)), Some(0.0));
+        assert_eq!(relative_difference(Some(0.0), Some(3.0)), Some(1.0));
+        assert_eq!(relative_difference(None, Some(3.0)), None);
+        assert_eq!(relative_difference(Some(f64::NAN), Some(3.0)), None);
+    }
 
     #[test]
     fn two_percent_or_a_thousandth_whichever_is_larger() {

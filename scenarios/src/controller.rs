@@ -2,6 +2,7 @@
 //! ([`tandem_follower::port`]): the follower's compliant controller, a joint PD stand (the Go2
 //! SDK's stand example, as motor-side PD) and motors off.
 
+use crate::admittance_response::AdmittanceLawFigures;
 use crate::scenario::{ControllerSpec, JointsSpec};
 use tandem_follower::config::{ConfigError, FollowerConfig};
 use tandem_follower::controller::{Follower, FollowerError};
@@ -100,6 +101,11 @@ pub struct Built {
     pub controller: Box<dyn Controller>,
     /// Averaging window of tracking metrics [s].
     pub averaging_s: f64,
+    /// The admittance law a follower is scored against (none for other controllers, a vendor
+    /// robot's included).
+    pub admittance: Option<AdmittanceLawFigures>,
+    /// The payload mass the controller's model carries (a follower's `[payload]`) [kg].
+    pub declared_payload_kg: f64,
 }
 
 /// Builds the controller a scenario names for a robot.
@@ -122,8 +128,16 @@ pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Built, Control
     if let Some(layers) = layers {
         let config = FollowerConfig::layered(&layers)?;
         let averaging_s = config.gait.period_s;
+        let admittance = matches!(spec, ControllerSpec::Follower { .. })
+            .then(|| AdmittanceLawFigures::of(&config));
+        let declared_payload_kg = config.payload.mass_kg;
         let follower = Follower::new(config, model)?;
-        return Ok(Built { controller: Box::new(follower), averaging_s });
+        return Ok(Built {
+            controller: Box::new(follower),
+            averaging_s,
+            admittance,
+            declared_payload_kg,
+        });
     }
     let controller: Box<dyn Controller> = match spec {
         ControllerSpec::PdStand { target, kp, kd, rate_hz, ramp_s } => {
@@ -138,5 +152,10 @@ pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Built, Control
             unreachable!("built above")
         }
     };
-    Ok(Built { controller, averaging_s: DEFAULT_AVERAGING_S })
+    Ok(Built {
+        controller,
+        averaging_s: DEFAULT_AVERAGING_S,
+        admittance: None,
+        declared_payload_kg: 0.0,
+    })
 }

@@ -6,7 +6,9 @@
 //! [`criterion`]s, and writes summaries, MCAP logs and [`plots`]. [`closed_loop`] drives one follower by hand,
 //! for tests and benchmarks.
 
+pub mod admittance_response;
 pub mod catalog;
+pub mod clearance;
 pub mod closed_loop;
 pub mod compare;
 pub mod controller;
@@ -14,6 +16,7 @@ pub mod criterion;
 pub mod distributed;
 pub mod figures;
 pub mod forces;
+pub mod geometry;
 pub mod hand;
 pub mod latency;
 pub mod metrics;

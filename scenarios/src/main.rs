@@ -57,15 +57,20 @@ enum Command {
         /// The scenario file (TOML).
         file: PathBuf,
     },
-    /// Whether the runs in AFTER behave as those in BEFORE (each folder holding NAME/summary.json
-    /// per run): same passed and fell, every metric within 2 % or 1e-3 of before. Prints a
-    /// Markdown table; exit 0 the same, 1 something differs, 2 bad input.
+    /// `compare BEFORE AFTER`: whether the runs in folder AFTER behave as those in BEFORE (each
+    /// holding NAME/summary.json per run): same passed and fell, every metric within 2 % or 1e-3
+    /// of before; exit 0 the same, 1 something differs, 2 bad input. `compare FILE.toml…`: runs
+    /// each scenario on rapier and on MuJoCo (into --out) and puts every metric side by side with
+    /// its relative difference (also written to OUT/backends.md); exit 0, 2 bad input, 3 a run
+    /// failed. Both print Markdown tables.
     Compare {
-        /// The earlier runs.
-        before: PathBuf,
-        /// The later runs.
-        after: PathBuf,
-        /// Print every metric, not only those that differ.
+        /// Two folders of runs, or scenario files.
+        #[arg(required = true)]
+        paths: Vec<PathBuf>,
+        /// With scenario files: where the runs go (default a folder under the system's temp).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// With folders: print every metric, not only those that differ.
         #[arg(long)]
         all: bool,
     },
@@ -138,9 +143,28 @@ fn main() -> ExitCode {
             }
             Err(e) => fail(2, &e),
         },
-        Command::Compare { before, after, all } => {
+        Command::Compare { paths, out, all } => {
             use tandem_scenarios::compare;
-            let (before, after) = match (compare::load(&before), compare::load(&after)) {
+            if paths.iter().all(|p| p.extension().is_some_and(|e| e == "toml")) {
+                let out = out.unwrap_or_else(|| {
+                    std::env::temp_dir().join(format!("tandem-compare-{}", std::process::id()))
+                });
+                let pairs = match compare::across_backends(&paths, &out) {
+                    Ok(pairs) => pairs,
+                    Err(e) => return fail(e.exit_code(), &e),
+                };
+                let table = compare::backends_markdown(&pairs);
+                let file = out.join("backends.md");
+                if let Err(e) = std::fs::write(&file, &table) {
+                    return fail(3, &format!("cannot write {}: {e}", file.display()));
+                }
+                print!("{table}");
+                return ExitCode::SUCCESS;
+            }
+            let [before, after] = paths.as_slice() else {
+                return fail(2, &"expected two folders of runs, or scenario files (FILE.toml)");
+            };
+            let (before, after) = match (compare::load(before), compare::load(after)) {
                 (Ok(b), Ok(a)) => (b, a),
                 (Err(e), _) | (_, Err(e)) => return fail(2, &e),
             };

@@ -1,7 +1,8 @@
 //! Metrics of a run, accumulated sample by sample, named as docs/conventions.md, Interface 2
 //! says: snake_case with an SI suffix, prefixed `<robot>.` when a scenario has several robots.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
+use std::ops::{AddAssign, Div, SubAssign};
 
 /// Running statistics of one signal.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,6 +51,36 @@ impl Stats {
     }
 }
 
+/// The mean of a signal over a trailing time window: a gait period's average, which a gait's
+/// own sway does not move.
+#[derive(Debug, Clone)]
+pub struct WindowMean<T> {
+    span_s: f64,
+    samples: VecDeque<(f64, T)>,
+    sum: T,
+}
+
+impl<T: Copy + AddAssign + SubAssign + Div<f64, Output = T>> WindowMean<T> {
+    /// A window `span_s` long; `zero` is the signal's zero.
+    pub fn new(span_s: f64, zero: T) -> Self {
+        Self { span_s, samples: VecDeque::new(), sum: zero }
+    }
+
+    /// Adds the sample at `time_s` and returns the mean of the samples less than `span_s` old.
+    pub fn add(&mut self, time_s: f64, value: T) -> T {
+        self.samples.push_back((time_s, value));
+        self.sum += value;
+        while let Some(&(t0, v0)) = self.samples.front() {
+            if time_s - t0 < self.span_s {
+                break;
+            }
+            self.samples.pop_front();
+            self.sum -= v0;
+        }
+        self.sum / self.samples.len() as f64
+    }
+}
+
 /// Metric values by name; `None` when a metric has no finite value.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Metrics {
@@ -87,6 +118,15 @@ mod tests {
         assert_eq!(s.mean(), Some(-0.5));
         assert_eq!(s.rms(), Some((12.5f64).sqrt()));
         assert_eq!((s.min(), s.max()), (Some(-4.0), Some(3.0)));
+    }
+
+    #[test]
+    fn a_window_mean_forgets_what_is_older_than_its_span() {
+        let mut w = WindowMean::new(0.3, 0.0);
+        assert_eq!(w.add(0.0, 3.0), 3.0);
+        assert_eq!(w.add(0.1, 6.0), 4.5);
+        // 0.3 s after the first sample it has left the window.
+        assert_eq!(w.add(0.3, 9.0), 7.5);
     }
 
     #[test]

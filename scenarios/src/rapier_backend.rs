@@ -8,46 +8,22 @@
 //! exactly the generalized force. Joint angles and rates are read from the multibody's
 //! generalized coordinates, never from the link bodies' velocities (they lag the solver).
 
+use crate::geometry::{
+    from_glam, geom_shape, matrix_to_glam, pose_from_glam, pose_to_glam, to_glam,
+};
 use crate::sim::{
     BodyRef, BoxSpec, FootContacts, RobotSpec, RobotState, RodEnd, RodSpec, SimError, Simulator,
     WorldSpec, yaw_rotation,
 };
-use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
-use rapier3d_f64::math::{Pose, Rotation, Vector};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rapier3d_f64::math::Vector;
 use rapier3d_f64::prelude::*;
 use tandem_follower::Vector12;
-use tandem_follower::model::{BodyJoint, RobotModel, Shape};
+use tandem_follower::model::{BodyJoint, RobotModel};
 use tandem_shared::robot::{JOINT_COUNT, JOINT_NAMES, LEG_COUNT, Leg};
 
 /// The rapier crate's version, for run summaries.
 pub const RAPIER_VERSION: &str = "rapier3d-f64 0.36.1";
-
-fn to_glam(v: &Vector3<f64>) -> Vector {
-    Vector::new(v.x, v.y, v.z)
-}
-
-fn from_glam(v: Vector) -> Vector3<f64> {
-    Vector3::new(v.x, v.y, v.z)
-}
-
-fn rotation_to_glam(q: &UnitQuaternion<f64>) -> Rotation {
-    Rotation::from_xyzw(q.i, q.j, q.k, q.w)
-}
-
-fn rotation_from_glam(r: Rotation) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z))
-}
-
-fn pose_to_glam(iso: &Isometry3<f64>) -> Pose {
-    Pose::from_parts(to_glam(&iso.translation.vector), rotation_to_glam(&iso.rotation))
-}
-
-fn pose_from_glam(p: &Pose) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::from(from_glam(p.translation)),
-        rotation_from_glam(p.rotation),
-    )
-}
 
 /// One hinge of a robot, in tandem's joint order.
 #[derive(Debug, Clone, Copy)]
@@ -198,32 +174,10 @@ impl RapierSim {
             );
             for geom in &body.geoms {
                 let is_foot = Leg::ALL.iter().find(|l| geom.name == format!("{}_foot", l.prefix()));
-                let shape_pose =
-                    Isometry3::from_parts(Translation3::from(geom.position), geom.orientation);
-                let builder = match geom.shape {
-                    Shape::Sphere { radius } => ColliderBuilder::ball(radius),
-                    Shape::Box { half_extents: h } => ColliderBuilder::cuboid(h.x, h.y, h.z),
-                    // MJCF cylinders run along local z, rapier's along local y.
-                    Shape::Cylinder { radius, half_length } => {
-                        ColliderBuilder::cylinder(half_length, radius)
-                    }
-                    Shape::Capsule { radius, half_length } => {
-                        ColliderBuilder::capsule_z(half_length, radius)
-                    }
-                };
-                let local = match geom.shape {
-                    Shape::Cylinder { .. } => {
-                        shape_pose
-                            * UnitQuaternion::from_axis_angle(
-                                &Vector3::x_axis(),
-                                std::f64::consts::FRAC_PI_2,
-                            )
-                    }
-                    _ => shape_pose,
-                };
+                let (shape, local) = geom_shape(geom);
                 let mu = if is_foot.is_some() { friction } else { geom.contact.friction[0] };
                 let collider = self.colliders.insert_with_parent(
-                    builder
+                    ColliderBuilder::new(shape)
                         .position(pose_to_glam(&local))
                         .density(0.0)
                         .friction(mu)
@@ -448,14 +402,6 @@ fn set_joint_dynamics(
     multibody.armature_mut()[dof] = armature;
     multibody.damping_mut()[dof] = damping;
     multibody.frictions_mut()[dof] = friction_loss;
-}
-
-fn matrix_to_glam(m: &Matrix3<f64>) -> rapier3d_f64::math::Matrix {
-    rapier3d_f64::math::Matrix::from_cols(
-        Vector::new(m[(0, 0)], m[(1, 0)], m[(2, 0)]),
-        Vector::new(m[(0, 1)], m[(1, 1)], m[(2, 1)]),
-        Vector::new(m[(0, 2)], m[(1, 2)], m[(2, 2)]),
-    )
 }
 
 fn add_static_box(bodies: &mut RigidBodySet, colliders: &mut ColliderSet, b: &BoxSpec) {

@@ -4,11 +4,13 @@
 //! `run.mcap` ([`crate::recording`]), `summary.json` ([`crate::summary`]) and the figures
 //! ([`crate::figures`]) (docs/conventions.md, Interface 2).
 
+use crate::admittance_response::AdmittanceResponse;
+use crate::clearance::Clearance;
 use crate::controller::{self, Controller, ControllerError, LeaderInput};
 use crate::distributed::{DistributedError, FollowerProcess, Team};
 use crate::figures::{self, RobotPlot, RodPlot};
 use crate::latency::LatencyLine;
-use crate::metrics::{Metrics, Stats};
+use crate::metrics::{Metrics, Stats, WindowMean};
 use crate::random::Rng;
 use crate::rapier_backend::RapierSim;
 use crate::recording::{Recording, RobotChannels, Truth};
@@ -20,7 +22,7 @@ use crate::sim::{
 };
 use crate::sim_robot::SimulatedRobot;
 use crate::summary::{CriterionResult, Summary, TrunkStats, Versions, fnv1a};
-use crate::team::TeamTracking;
+use crate::team::{TeamSample, TeamTracking};
 use crate::tracking::{Tracking, TruthSample};
 use nalgebra::{Isometry3, Point3, Rotation2, Translation3, Vector2, Vector3};
 use std::path::PathBuf;
@@ -138,10 +140,14 @@ struct RobotRun {
     port: SimulatedRobot,
     commands: Commands,
     tracking: Tracking,
+    response: Option<AdmittanceResponse>,
     lidar: Option<(LidarSensor, Gate)>,
     channels: RobotChannels,
     external_force: Vector3<f64>,
     external_torque: Vector3<f64>,
+    /// The weight of what rides on the trunk beyond what the controller's model carries (an
+    /// undeclared payload), along −z [N]: an external force the estimator should see.
+    unmodelled_weight: Vector3<f64>,
     trunk: TrunkStats,
     fell_at: Option<f64>,
     plot: RobotPlot,
@@ -237,6 +243,10 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         robots.push(robot);
     }
     let mut rod = RodRun::new(scenario, sim.as_ref(), &mut log)?;
+    let mut clearance = Clearance::new(world, rod.person_direction());
+    let mut configs: Vec<Configuration> =
+        (0..robots.len()).map(|i| sim.robot_state(i).config).collect();
+    let mut fallen = vec![false; robots.len()];
     let force_targets = scenario.force_targets();
 
     let joint_gate = Gate::new(scenario.sensors.joint_rate_hz, dt);
@@ -298,23 +308,21 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
                 robot.controller.lidar(t, &points);
                 log.lidar(&robot.channels, t, &points)?;
             }
-            if truth_gate.fires(step) {
-                let non_foot_contact = sim.non_foot_ground_contact(i);
-                if robot.observe(
-                    &mut log,
-                    t,
-                    &state,
-                    &sim.foot_contacts(i),
-                    non_foot_contact,
-                    settle,
-                )? {
-                    // Keep half a second of the fall in the log, then stop.
-                    stop_at.get_or_insert(step + (0.5 / dt) as u64);
-                }
+            let contacts = sim.foot_contacts(i);
+            if robot.measure(t, &state, &contacts, sim.non_foot_ground_contact(i), settle) {
+                // Keep half a second of the fall in the log, then stop.
+                stop_at.get_or_insert(step + (0.5 / dt) as u64);
             }
+            if truth_gate.fires(step) {
+                robot.record(&mut log, t, &state, &contacts)?;
+            }
+            configs[i] = state.config;
+            fallen[i] = robot.fell_at.is_some();
         }
+        clearance.step(&configs, rod.hand_point(t), &fallen);
+        rod.measure(sim.as_ref(), t, t >= settle);
         if truth_gate.fires(step) {
-            rod.observe(&mut log, sim.as_ref(), t, t >= settle)?;
+            rod.record(&mut log, t)?;
         }
         if options.progress && last_progress.elapsed().as_secs_f64() > 2.0 {
             last_progress = Instant::now();
@@ -346,7 +354,12 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
     for robot in &robots {
         robot.trunk.write(&robot.prefix, &mut metrics);
         robot.tracking.write(&robot.prefix, &mut metrics);
+        if let Some(response) = &robot.response {
+            response.write(&robot.prefix, &mut metrics);
+        }
     }
+    let prefixes: Vec<String> = robots.iter().map(|r| r.prefix.clone()).collect();
+    clearance.write(&prefixes, &mut metrics);
     rod.write(&mut metrics);
     let fell = robots.iter().any(|r| r.fell_at.is_some());
     metrics.set("fell", Some(f64::from(u8::from(fell))));
@@ -437,10 +450,21 @@ impl RobotRun {
                 scenario.settle_s(),
                 built.averaging_s,
             ),
+            response: built.admittance.map(|law| {
+                let payloads: f64 = spec.payloads.iter().map(|p| p.mass).sum();
+                let weight = (spec.model.total_mass() + payloads) * world.gravity;
+                AdmittanceResponse::new(law, weight, scenario.tracking_after_s(), built.averaging_s)
+            }),
             channels: log.robot(&spec.name, lidar.is_some())?,
             lidar,
             external_force: Vector3::zeros(),
             external_torque: Vector3::zeros(),
+            unmodelled_weight: Vector3::new(
+                0.0,
+                0.0,
+                -(spec.payloads.iter().map(|p| p.mass).sum::<f64>() - built.declared_payload_kg)
+                    * world.gravity,
+            ),
             trunk: TrunkStats::default(),
             fell_at: None,
             plot: RobotPlot::default(),
@@ -465,53 +489,87 @@ impl RobotRun {
         }
     }
 
-    /// A truth sample at `t`: recorded, measured (after `settle_s`, before a fall), tracked
-    /// and plotted with the controller's own view. Returns whether the robot has just fallen.
-    fn observe(
+    /// The truth after a physics step at `t`: measured (after `settle_s`, before a fall) and
+    /// tracked with the controller's own view, every step, so that no metric aliases with the
+    /// gait. Returns whether the robot has just fallen.
+    fn measure(
         &mut self,
-        log: &mut Recording,
         t: f64,
         state: &RobotState,
         contacts: &FootContacts,
         non_foot_contact: bool,
         settle_s: f64,
-    ) -> Result<bool, RunError> {
-        let truth =
-            Truth { state, contacts, force: self.external_force, torque: self.external_torque };
-        log.truth(&self.channels, t, &truth)?;
+    ) -> bool {
         let c = &state.config;
-        let fell = has_fallen(c, non_foot_contact) && self.fell_at.is_none();
+        let fell = self.fell_at.is_none() && has_fallen(c, non_foot_contact);
         if fell {
             self.fell_at = Some(t);
         }
-        let v = state.world_linear_velocity();
-        let feet: f64 = contacts.force.iter().map(|f| f.z).sum();
         if t >= settle_s && self.fell_at.is_none() {
-            self.trunk.add(state, feet);
+            self.trunk.add(state, foot_force_sum(contacts));
         }
-        let command = self.commands.input(t).command;
-        let yaw = c.orientation.euler_angles().2;
+        let (velocity, yaw) = (state.world_linear_velocity(), c.orientation.euler_angles().2);
         self.tracking.sample(
             &TruthSample {
                 time_s: t,
                 position: c.position,
-                velocity: v,
+                velocity,
                 yaw,
                 yaw_rate: state.world_angular_velocity().z,
             },
-            command,
+            self.commands.input(t).command,
         );
+        if let Some(response) = &mut self.response {
+            response.sample(t, &self.external_force, yaw, &velocity);
+        }
         if let Some(telemetry) = self.controller.telemetry() {
-            self.tracking.observe(t, &telemetry, &self.external_force);
+            let load = self.external_force + self.unmodelled_weight;
+            self.tracking.observe(t, &telemetry, &load, c.position.z);
+        }
+        fell
+    }
+
+    /// A truth sample at `t`, at the log's truth rate: recorded, and plotted with the
+    /// controller's own view.
+    fn record(
+        &mut self,
+        log: &mut Recording,
+        t: f64,
+        state: &RobotState,
+        contacts: &FootContacts,
+    ) -> Result<(), RunError> {
+        let truth =
+            Truth { state, contacts, force: self.external_force, torque: self.external_torque };
+        log.truth(&self.channels, t, &truth)?;
+        if let Some(telemetry) = self.controller.telemetry() {
             log.estimate(&self.channels, t, &telemetry)?;
             self.plot.estimate(t, &telemetry);
         }
+        let c = &state.config;
+        let command = self.commands.input(t).command;
         // The command turned into the world frame, to read against the world velocity.
+        let yaw = c.orientation.euler_angles().2;
         let commanded = Rotation2::new(yaw) * Vector2::new(command.vx, command.vy);
-        self.plot.truth(t, c.position.z, &v, &commanded, &self.external_force, feet);
-        Ok(fell)
+        let v = state.world_linear_velocity();
+        self.plot.truth(
+            t,
+            c.position.z,
+            &v,
+            &commanded,
+            &self.external_force,
+            foot_force_sum(contacts),
+        );
+        Ok(())
     }
 }
+
+/// The sum of the feet's normal forces [N].
+fn foot_force_sum(contacts: &FootContacts) -> f64 {
+    contacts.force.iter().map(|f| f.z).sum()
+}
+
+/// The window over which the far joint's force on a leader robot is averaged [s].
+const FAR_FORCE_AVERAGING_S: f64 = 0.05;
 
 /// The rod and what holds its far end: the hand's force, the rod's joint gap, and the team's
 /// tracking of its leader (a robot or the hand).
@@ -522,7 +580,14 @@ struct RodRun<'a> {
     hand_start: Option<Vector3<f64>>,
     rod_weight_n: f64,
     gap: Stats,
+    last_gap: f64,
     hand_force: Stats,
+    /// The force the leader (hand or far robot) put on the rod's far end in the last step.
+    leader_force: Option<Vector3<f64>>,
+    /// The rod centre's velocity after the last step, for its acceleration.
+    rod_velocity: Option<Vector3<f64>>,
+    far_force: WindowMean<Vector3<f64>>,
+    dt: f64,
     team: Option<TeamTracking>,
     plot: RodPlot,
 }
@@ -545,7 +610,12 @@ impl<'a> RodRun<'a> {
             hand_start: sim.rod_ends().map(|(_, end)| end),
             rod_weight_n: world.rod.map_or(0.0, |r| r.mass * world.gravity),
             gap: Stats::default(),
+            last_gap: 0.0,
             hand_force: Stats::default(),
+            leader_force: None,
+            rod_velocity: None,
+            far_force: WindowMean::new(FAR_FORCE_AVERAGING_S, Vector3::zeros()),
+            dt: world.dt,
             team: world
                 .rod
                 .map(|_| TeamTracking::new(scenario.tracking_after_s(), scenario.settle_s())),
@@ -563,41 +633,73 @@ impl<'a> RodRun<'a> {
             let force =
                 hand.force((start + offset, velocity), (end, end_velocity), self.rod_weight_n);
             sim.add_force(BodyRef::Rod, force, end);
+            self.leader_force = Some(force);
             if measured {
                 self.hand_force.add(force.norm());
             }
         }
     }
 
-    /// A truth sample at `t` (measured once `measured`): the joint gap recorded and plotted,
-    /// the team's tracking of its leader.
-    fn observe(
-        &mut self,
-        log: &mut Recording,
-        sim: &dyn Simulator,
-        t: f64,
-        measured: bool,
-    ) -> Result<(), RunError> {
-        if let Some(channel) = &self.channel {
-            let gap = sim.rod_joint_gaps().iter().copied().fold(0.0, f64::max);
+    /// Where the hand holding the rod's far end is at `t` (its path's point), if one does.
+    fn hand_point(&self, t: f64) -> Option<Vector3<f64>> {
+        self.hand.zip(self.hand_start).map(|(hand, start)| start + hand.path.offset_at(t).0)
+    }
+
+    /// The rod's horizontal direction from its mount at the start, when a hand holds it: the
+    /// side of the hand the person stands on.
+    fn person_direction(&self) -> Option<Vector3<f64>> {
+        self.hand.and(self.rod).map(|rod| rod.direction)
+    }
+
+    /// The truth after a physics step at `t` (measured once `measured`): the joint gap and the
+    /// team's tracking of its leader, every step.
+    fn measure(&mut self, sim: &dyn Simulator, t: f64, measured: bool) {
+        if self.channel.is_some() {
+            self.last_gap = sim.rod_joint_gaps().iter().copied().fold(0.0, f64::max);
             if measured {
-                self.gap.add(gap);
+                self.gap.add(self.last_gap);
             }
-            self.plot.gap.push((t, gap));
-            log.rod(channel, t, gap, self.hand_force.max())?;
         }
-        if let (Some(team), Some(rod)) = (&mut self.team, &self.rod) {
+        if let Some(rod) = self.rod {
             let leader = match rod.end {
                 RodEnd::Robot { robot, .. } => Some(sim.robot_state(robot).config.position),
-                RodEnd::Hand => self
-                    .hand
-                    .zip(self.hand_start)
-                    .map(|(hand, start)| start + hand.path.offset_at(t).0),
+                RodEnd::Hand => self.hand_point(t),
             };
-            if let Some(leader) = leader {
-                let follower = sim.robot_state(rod.robot).config.position;
-                team.sample(t, &follower, &leader, sim.rod_mount_force());
+            let rod_ends = sim.rod_ends();
+            let mount_force = sim.rod_mount_force();
+            if let (RodEnd::Robot { .. }, Some((mount, far))) = (rod.end, rod_ends) {
+                // The far joint's force on the rod, from the rod's own momentum:
+                // m a = F_far − F_mount + m g, F_mount the mount joint's force on the trunk.
+                let velocity = sim.point_velocity(BodyRef::Rod, 0.5 * (mount + far));
+                let acceleration = self.rod_velocity.map(|v| (velocity - v) / self.dt);
+                self.rod_velocity = Some(velocity);
+                let far = acceleration
+                    .zip(mount_force)
+                    .map(|(a, f)| a * rod.mass + f + Vector3::new(0.0, 0.0, self.rod_weight_n));
+                // Averaged over FAR_FORCE_AVERAGING_S: the joint solver's step-to-step jitter
+                // is no one's effort.
+                self.leader_force = far.map(|f| self.far_force.add(t, f));
             }
+            if let (Some(team), Some(leader)) = (&mut self.team, leader) {
+                team.sample(
+                    t,
+                    &TeamSample {
+                        follower: sim.robot_state(rod.robot).config.position,
+                        leader,
+                        rod_force: mount_force,
+                        rod_ends,
+                        leader_force: self.leader_force,
+                    },
+                );
+            }
+        }
+    }
+
+    /// A sample at `t`, at the log's truth rate: the joint gap recorded and plotted.
+    fn record(&mut self, log: &mut Recording, t: f64) -> Result<(), RunError> {
+        if let Some(channel) = &self.channel {
+            self.plot.gap.push((t, self.last_gap));
+            log.rod(channel, t, self.last_gap, self.hand_force.max())?;
         }
         if self.hand.is_some() {
             self.plot.hand.push((t, self.hand_force.max().unwrap_or(0.0)));

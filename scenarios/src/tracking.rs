@@ -11,20 +11,30 @@
 //!   obstacle ahead of it).
 //! - `max_push_velocity_mps`: the largest trunk speed along a push's horizontal direction, from
 //!   the push's start to one second after it ends (absent without pushes).
+//! - `push_recovery_time_max_s`: over the pushes that end (a push: an unbroken stretch of
+//!   scripted force on the trunk), the longest time from a push's end until v̄ is back within
+//!   [`RECOVERED_MPS`] of the command; missing when a push never recovers (before the next
+//!   push or the end of the run), absent when no push ends.
+//! - `push_drift_max_m`: over the same pushes, the largest horizontal distance the trunk origin
+//!   moved from a push's start to its recovery.
 //!
 //! From a controller's telemetry (the follower's), from `tracking_after_s` on:
 //! - `force_rmse_xy_n`, `force_rmse_z_n`: RMS error of its estimated external force on the trunk
-//!   against the scripted force applied there, horizontally (vector norm) and vertically;
+//!   against the true one (the runner passes the scripted force plus the weight of a payload
+//!   the controller's model does not carry), horizontally (vector norm) and vertically;
 //! - `force_rmse_m_n`: the same along m̂ = (x̂ + ŷ)/√2 (the paper's push-pull direction);
 //! - `height_adaptation_outside_push_m`: the largest change of its target base height from the
-//!   first one, outside the windows from a push's start to two seconds after it;
-//! - `min_obstacle_distance_m`: the smallest distance to an obstacle its CBF saw;
+//!   first one, outside the windows from a push's start to two seconds after it (missing when
+//!   no sample falls outside them);
+//! - `height_error_mean_m`: the mean of its target base height less the true trunk-origin
+//!   height (positive: the trunk sags below its target);
+//! - `min_obstacle_distance_m`: the smallest distance to an obstacle its CBF saw (its own
+//!   belief; the true clearance is [`crate::clearance`]'s);
 //! - `controlled_stops`: how many times it entered a controlled stop (a force beyond what its
 //!   feet can resist), counted over the whole run.
 
-use crate::metrics::{Metrics, Stats};
+use crate::metrics::{Metrics, Stats, WindowMean};
 use nalgebra::{Rotation2, Vector2, Vector3};
-use std::collections::VecDeque;
 use tandem_follower::port::Telemetry;
 use tandem_shared::command::VelocityCommand;
 
@@ -32,6 +42,8 @@ use tandem_shared::command::VelocityCommand;
 const PUSH_EFFECT_S: f64 = 1.0;
 /// How long after a push a height adaptation is expected [s].
 const PUSH_RECOVERY_S: f64 = 2.0;
+/// A push is recovered from once v̄ is this close to the command [m/s].
+pub const RECOVERED_MPS: f64 = 0.1;
 
 /// One ground-truth sample of a robot.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,14 +60,25 @@ pub struct TruthSample {
     pub yaw_rate: f64,
 }
 
+/// Where the tracking stands with respect to pushes.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+enum PushPhase {
+    /// No push, or the last one recovered.
+    #[default]
+    None,
+    /// A push is on; it started with the trunk origin at `start`.
+    Pushed { start: Vector2<f64> },
+    /// A push ended at `ended_s`; the trunk has not yet recovered.
+    Recovering { start: Vector2<f64>, ended_s: f64 },
+}
+
 /// The accumulator.
 #[derive(Debug, Clone)]
 pub struct Tracking {
     after_s: f64,
     settle_s: f64,
-    averaging_s: f64,
-    window: VecDeque<(f64, Vector2<f64>, f64)>,
-    sum: (Vector2<f64>, f64),
+    /// v̄ and the mean yaw rate: (x, y, yaw rate).
+    window: WindowMean<Vector3<f64>>,
     velocity_error: Stats,
     yaw_rate_error: Stats,
     origin: Option<Vector2<f64>>,
@@ -64,11 +87,17 @@ pub struct Tracking {
     push: Option<(Vector2<f64>, f64)>,
     push_velocity: Stats,
     last_push_s: Option<f64>,
+    force_now: bool,
+    push_phase: PushPhase,
+    recovery_time: Stats,
+    push_drift: Stats,
+    unrecovered: u32,
     force_xy: Stats,
     force_z: Stats,
     force_m: Stats,
     nominal_height: Option<f64>,
     height_outside_push: Stats,
+    height_error: Stats,
     obstacle: Stats,
     stopped: bool,
     controlled_stops: u32,
@@ -81,9 +110,7 @@ impl Tracking {
         Self {
             after_s,
             settle_s,
-            averaging_s,
-            window: VecDeque::new(),
-            sum: (Vector2::zeros(), 0.0),
+            window: WindowMean::new(averaging_s, Vector3::zeros()),
             velocity_error: Stats::default(),
             yaw_rate_error: Stats::default(),
             origin: None,
@@ -92,11 +119,17 @@ impl Tracking {
             push: None,
             push_velocity: Stats::default(),
             last_push_s: None,
+            force_now: false,
+            push_phase: PushPhase::None,
+            recovery_time: Stats::default(),
+            push_drift: Stats::default(),
+            unrecovered: 0,
             force_xy: Stats::default(),
             force_z: Stats::default(),
             force_m: Stats::default(),
             nominal_height: None,
             height_outside_push: Stats::default(),
+            height_error: Stats::default(),
             obstacle: Stats::default(),
             stopped: false,
             controlled_stops: 0,
@@ -104,17 +137,25 @@ impl Tracking {
         }
     }
 
-    /// A force acting on the trunk at `time_s` (world frame).
+    /// A force acting on the trunk during the step from `time_s` (world frame).
     pub fn pushed(&mut self, time_s: f64, force: &Vector3<f64>) {
         let horizontal = force.xy();
         if horizontal.norm() > 0.0 {
+            self.force_now = true;
             self.push = Some((horizontal.normalize(), time_s + PUSH_EFFECT_S));
             self.last_push_s = Some(time_s);
         }
     }
 
-    /// Adds a controller's telemetry at `time_s` with the scripted force on the trunk then.
-    pub fn observe(&mut self, time_s: f64, telemetry: &Telemetry, applied: &Vector3<f64>) {
+    /// Adds a controller's telemetry at `time_s` with the true external force on the trunk then
+    /// and the true trunk-origin height.
+    pub fn observe(
+        &mut self,
+        time_s: f64,
+        telemetry: &Telemetry,
+        applied: &Vector3<f64>,
+        true_height_m: f64,
+    ) {
         self.telemetry = true;
         // The first finite target height: a follower in another process reports its gait
         // state apart from its first telemetry, which leaves the height unknown until then.
@@ -131,6 +172,9 @@ impl Tracking {
         self.force_xy.add(error.xy().norm());
         self.force_z.add(error.z);
         self.force_m.add(error.xy().dot(&Vector2::new(1.0, 1.0).normalize()));
+        if telemetry.target_height_m.is_finite() {
+            self.height_error.add(telemetry.target_height_m - true_height_m);
+        }
         if let Some(nominal) = self.nominal_height
             && !pushed
             && telemetry.target_height_m.is_finite()
@@ -145,25 +189,33 @@ impl Tracking {
     /// Adds a ground-truth sample with the command in force.
     pub fn sample(&mut self, s: &TruthSample, command: VelocityCommand) {
         let heading = Rotation2::new(-s.yaw) * s.velocity.xy();
-        self.window.push_back((s.time_s, heading, s.yaw_rate));
-        self.sum.0 += heading;
-        self.sum.1 += s.yaw_rate;
-        while let Some(&(t0, v0, w0)) = self.window.front() {
-            if s.time_s - t0 < self.averaging_s {
-                break;
-            }
-            self.window.pop_front();
-            self.sum.0 -= v0;
-            self.sum.1 -= w0;
-        }
-        let n = self.window.len() as f64;
+        let mean = self.window.add(s.time_s, Vector3::new(heading.x, heading.y, s.yaw_rate));
+        let wanted = Vector2::new(command.vx, command.vy);
+        let velocity_error = (mean.xy() - wanted).norm();
         if s.time_s >= self.after_s {
-            let mean_velocity = self.sum.0 / n;
-            let mean_yaw_rate = self.sum.1 / n;
-            let wanted = Vector2::new(command.vx, command.vy);
-            self.velocity_error.add((mean_velocity - wanted).norm());
-            self.yaw_rate_error.add(mean_yaw_rate - command.yaw_rate);
+            self.velocity_error.add(velocity_error);
+            self.yaw_rate_error.add(mean.z - command.yaw_rate);
         }
+        self.push_phase = match (std::mem::take(&mut self.force_now), self.push_phase) {
+            (true, PushPhase::Recovering { .. }) => {
+                // A new push before the last one recovered.
+                self.unrecovered += 1;
+                PushPhase::Pushed { start: s.position.xy() }
+            }
+            (true, PushPhase::None) => PushPhase::Pushed { start: s.position.xy() },
+            (true, pushed) => pushed,
+            (false, PushPhase::Pushed { start }) => {
+                PushPhase::Recovering { start, ended_s: s.time_s }
+            }
+            (false, PushPhase::Recovering { start, ended_s })
+                if velocity_error <= RECOVERED_MPS =>
+            {
+                self.recovery_time.add(s.time_s - ended_s);
+                self.push_drift.add((s.position.xy() - start).norm());
+                PushPhase::None
+            }
+            (false, phase) => phase,
+        };
         if s.time_s >= self.settle_s {
             let origin = *self.origin.get_or_insert(s.position.xy());
             self.drift.add((s.position.xy() - origin).norm());
@@ -187,14 +239,25 @@ impl Tracking {
         if self.push_velocity.max().is_some() {
             metrics.set(format!("{prefix}max_push_velocity_mps"), self.push_velocity.max());
         }
+        let unrecovered =
+            self.unrecovered + u32::from(matches!(self.push_phase, PushPhase::Recovering { .. }));
+        if unrecovered > 0 || self.recovery_time.max().is_some() {
+            let recovered = |v: Option<f64>| v.filter(|_| unrecovered == 0);
+            metrics.set(
+                format!("{prefix}push_recovery_time_max_s"),
+                recovered(self.recovery_time.max()),
+            );
+            metrics.set(format!("{prefix}push_drift_max_m"), recovered(self.push_drift.max()));
+        }
         if self.telemetry {
             metrics.set(format!("{prefix}force_rmse_xy_n"), self.force_xy.rms());
             metrics.set(format!("{prefix}force_rmse_z_n"), self.force_z.rms());
             metrics.set(format!("{prefix}force_rmse_m_n"), self.force_m.rms());
             metrics.set(
                 format!("{prefix}height_adaptation_outside_push_m"),
-                self.height_outside_push.max().or(Some(0.0)),
+                self.height_outside_push.max(),
             );
+            metrics.set(format!("{prefix}height_error_mean_m"), self.height_error.mean());
             metrics.set(format!("{prefix}controlled_stops"), Some(self.controlled_stops.into()));
             if self.obstacle.min().is_some() {
                 metrics.set(format!("{prefix}min_obstacle_distance_m"), self.obstacle.min());
@@ -269,14 +332,72 @@ mod tests {
         let mut tracking = Tracking::new(0.0, 0.0, 0.3);
         let mut telemetry = Telemetry::unknown();
         // A remote follower's first telemetry, before its gait state: the height is unknown.
-        tracking.observe(0.1, &telemetry, &Vector3::zeros());
+        tracking.observe(0.1, &telemetry, &Vector3::zeros(), 0.3);
         for (t, height) in [(0.2, 0.30), (0.3, 0.28), (0.4, 0.30)] {
             telemetry.target_height_m = height;
-            tracking.observe(t, &telemetry, &Vector3::zeros());
+            tracking.observe(t, &telemetry, &Vector3::zeros(), 0.29);
         }
         let mut m = Metrics::default();
         tracking.write("", &mut m);
         let adaptation = m.get("height_adaptation_outside_push_m").flatten().unwrap();
         assert!((adaptation - 0.02).abs() < 1e-12, "{adaptation}");
+        // Targets 0.30, 0.28, 0.30 against a trunk at 0.29: a mean sag of 0.0033 m.
+        let error = m.get("height_error_mean_m").flatten().unwrap();
+        assert!((error - 0.01 / 3.0).abs() < 1e-12, "{error}");
+    }
+
+    #[test]
+    fn a_height_adaptation_with_no_sample_outside_pushes_is_missing_not_zero() {
+        let mut tracking = Tracking::new(0.0, 0.0, 0.3);
+        let mut telemetry = Telemetry::unknown();
+        telemetry.target_height_m = 0.3;
+        tracking.pushed(0.0, &Vector3::new(10.0, 0.0, 0.0));
+        tracking.observe(0.5, &telemetry, &Vector3::zeros(), 0.3);
+        let mut m = Metrics::default();
+        tracking.write("", &mut m);
+        assert_eq!(m.get("height_adaptation_outside_push_m"), Some(None));
+    }
+
+    /// A push from 1 s to 1.2 s; the trunk is at the commanded standstill until the push, runs
+    /// at 0.5 m/s while it lasts and for 0.5 s after, then stands again. With a 0.3 s window, v̄
+    /// is within 0.1 m/s of 0 once the window holds at most 0.06 s of the run, 0.24 s after the
+    /// run stops: 0.74 s after the push ends. The trunk moved 0.35 m.
+    #[test]
+    fn recovery_is_the_time_from_a_push_end_until_the_command_is_tracked_again() {
+        let run = |recover: bool| {
+            let mut tracking = Tracking::new(0.0, 0.0, 0.3);
+            let mut x = 0.0;
+            for k in 0..4000 {
+                let t = k as f64 * 0.001;
+                if (1.0..1.2).contains(&t) {
+                    tracking.pushed(t, &Vector3::new(0.0, 30.0, 0.0));
+                }
+                let moving = (1.0..1.7).contains(&t) || (!recover && t >= 1.0);
+                let v = if moving { 0.5 } else { 0.0 };
+                x += v * 0.001;
+                tracking.sample(
+                    &TruthSample {
+                        time_s: t + 0.001,
+                        position: Vector3::new(0.0, x, 0.0),
+                        velocity: Vector3::new(0.0, v, 0.0),
+                        yaw: 0.0,
+                        yaw_rate: 0.0,
+                    },
+                    VelocityCommand::STOP,
+                );
+            }
+            let mut m = Metrics::default();
+            tracking.write("", &mut m);
+            m
+        };
+        let m = run(true);
+        let time = m.get("push_recovery_time_max_s").flatten().unwrap();
+        assert!((time - 0.74).abs() < 3e-3, "{time}");
+        let drift = m.get("push_drift_max_m").flatten().unwrap();
+        assert!((drift - 0.35).abs() < 2e-3, "{drift}");
+        // A trunk that never stops: the push has no recovery, and the metrics are missing.
+        let m = run(false);
+        assert_eq!(m.get("push_recovery_time_max_s"), Some(None));
+        assert_eq!(m.get("push_drift_max_m"), Some(None));
     }
 }

@@ -94,3 +94,33 @@ fn unreadable_folders_are_bad_input_naming_the_file() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot list"));
 }
+
+/// `compare FILE.toml…` runs each scenario on both backends; a binary built without MuJoCo says
+/// so and exits 3, an unreadable scenario is bad input (exit 2) naming the file, and neither a
+/// folder pair nor files is refused.
+#[test]
+#[cfg(not(feature = "mujoco"))]
+fn across_backends_needs_mujoco_and_names_bad_scenarios() {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let out = folder("backends");
+    let run = |args: &[&Path]| {
+        Command::new(env!("CARGO_BIN_EXE_tandem-scenarios"))
+            .arg("compare")
+            .args(args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .expect("runs")
+    };
+    let stand = cases.join("stand.toml");
+    let no_mujoco = run(&[&stand]);
+    assert_eq!(no_mujoco.status.code(), Some(3));
+    let message = String::from_utf8_lossy(&no_mujoco.stderr);
+    assert!(message.contains("stand.toml") && message.contains("--features mujoco"), "{message}");
+    let missing = out.join("missing.toml");
+    let bad = run(&[&missing]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("missing.toml"));
+    let one_folder = compare(&[&out]);
+    assert_eq!(one_folder.status.code(), Some(2));
+}

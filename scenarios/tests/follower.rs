@@ -17,7 +17,7 @@ use tandem_shared::command::VelocityCommand;
 
 /// The follower's shipped scenarios (locomotion, then the paper's experiments); each must pass
 /// on rapier.
-const FOLLOWER_CASES: [&str; 14] = [
+const FOLLOWER_CASES: [&str; 16] = [
     "trot-in-place",
     "walk-forward",
     "walk-lateral",
@@ -28,7 +28,9 @@ const FOLLOWER_CASES: [&str; 14] = [
     "paper-circular-force",
     "paper-push-pull",
     "paper-loaded-push",
+    "paper-loaded-push-declared",
     "paper-cbf-box",
+    "admittance-steps",
     "overload-stop",
     "human-robot-carry",
     "robot-robot-carry",
@@ -85,6 +87,40 @@ fn without_the_controlled_stop_the_follower_walks_off_with_the_fallen_leader() {
     assert_eq!(value("controlled_stops"), 0.0);
     assert!(value("base_drift_m") >= 1.3, "{:?}", summary.criteria);
     assert!(!summary.passed);
+}
+
+/// admittance-steps with the admittance off: the follower only leans on its locomotion's
+/// stiffness, and the response criterion, judged on the true velocity, fails (it scores about
+/// 1: the law's motion is missing).
+#[test]
+fn without_the_admittance_the_response_criterion_fails() {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let mut scenario =
+        Scenario::from_file(&cases.join("admittance-steps.toml")).unwrap().into_scenario();
+    let mut config = toml::Table::new();
+    config.insert("admittance".into(), toml::toml! { enabled = false }.into());
+    scenario.robots[0].controller = ControllerSpec::Follower { config };
+    let scenario = scenario.validate().unwrap();
+    let out = std::env::temp_dir().join(format!("tandem-no-admittance-{}", std::process::id()));
+    let summary = runner::run(&scenario, &rapier(out.clone())).unwrap();
+    let _ = std::fs::remove_dir_all(out);
+    let error = summary.metrics["admittance_response_error"].unwrap();
+    assert!(error > 0.8, "{error}");
+    assert!(!summary.passed && !summary.fell, "{:?}", summary.criteria);
+}
+
+/// The feet carry the walking robot's weight: their mean normal force sum, from every physics
+/// step, is m g within 1 % (sampled at 100 Hz it aliased with the trot to 8 % less).
+#[test]
+fn the_walking_robots_feet_carry_its_weight() {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let scenario = Scenario::from_file(&cases.join("walk-forward.toml")).unwrap();
+    let weight = scenario.world().robots[0].model.total_mass() * scenario.world().gravity;
+    let out = std::env::temp_dir().join(format!("tandem-weight-{}", std::process::id()));
+    let summary = runner::run(&scenario, &rapier(out.clone())).unwrap();
+    let _ = std::fs::remove_dir_all(out);
+    let feet = summary.metrics["foot_force_sum_mean_n"].unwrap();
+    assert!((feet - weight).abs() < 0.01 * weight, "{feet} N against m g = {weight} N");
 }
 
 fn closed_loop(config: FollowerConfig) -> ClosedLoop {

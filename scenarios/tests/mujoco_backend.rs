@@ -173,6 +173,18 @@ fn both_backends_stand_at_the_same_height() {
     assert!((h_mujoco - h_rapier).abs() < 0.01, "mujoco {h_mujoco} vs rapier {h_rapier}");
 }
 
+/// The feet carry the walking robot's weight on MuJoCo too: the mean normal force sum, from
+/// every physics step, is m g within 1 %.
+#[test]
+fn the_walking_robots_feet_carry_its_weight() {
+    let summary = run_case("walk-forward", Backend::Mujoco);
+    let scenario = Scenario::from_file(&catalog::cases_dir().join("walk-forward.toml")).unwrap();
+    let weight = scenario.world().robots[0].model.total_mass() * scenario.world().gravity;
+    let feet = summary.metrics["foot_force_sum_mean_n"].unwrap();
+    eprintln!("foot_force_sum_mean_n on mujoco: {feet:.2} N, m g = {weight:.2} N");
+    assert!((feet - weight).abs() < 0.01 * weight, "{feet} N against m g = {weight} N");
+}
+
 #[test]
 fn the_rod_held_by_a_hand_stays_joined() {
     let summary = run_case("rod-hand", Backend::Mujoco);
@@ -309,4 +321,23 @@ mod pendulum {
         let expected = friction / inertia * 0.5;
         assert!((rate(&p) - expected).abs() < 0.03 * expected, "{} vs {expected}", rate(&p));
     }
+}
+
+/// `compare FILE…`: the scenario runs on both backends, and the table puts every metric of
+/// either run side by side with its relative difference.
+#[test]
+fn compare_puts_the_backends_side_by_side() {
+    let file = catalog::cases_dir().join("stand.toml");
+    let pairs =
+        tandem_scenarios::compare::across_backends(&[file], &out_dir("compare-backends")).unwrap();
+    assert_eq!(pairs.len(), 1);
+    assert_eq!(
+        (pairs[0].rapier.backend.as_str(), pairs[0].mujoco.backend.as_str()),
+        ("rapier", "mujoco")
+    );
+    let table = tandem_scenarios::compare::backends_markdown(&pairs);
+    for name in pairs[0].rapier.metrics.keys() {
+        assert!(table.contains(&format!("| stand | {name} |")), "{name} missing:\n{table}");
+    }
+    assert!(table.contains("| stand | passed | passed |"), "{table}");
 }

@@ -132,9 +132,9 @@ impl Compliance {
     ) -> ComplianceOutput {
         let wrench = &estimate.wrench;
         // |F|max = μ N from the estimated normal forces, for K_f and the guard; beyond it for
-        // long, a controlled stop (once the tare is taken: before it, the wrench still holds the
-        // robot's own bias). F̂ is low-passed, so N is low-passed alike: the raw sum jumps by
-        // half at every touchdown, which would make K_f jump and reset the guard's count.
+        // long, a controlled stop (once compliant: before, the robot is still landing). F̂ is
+        // low-passed, so N is low-passed alike: the raw sum jumps by half at every touchdown,
+        // which would make K_f jump and reset the guard's count.
         let mut smooth_normal = [estimate.total_normal_n];
         self.normal_filter.filter(&[estimate.total_normal_n], &mut smooth_normal);
         let max_force = self.admittance.max_force(smooth_normal[0]);
@@ -157,8 +157,8 @@ impl Compliance {
             self.started = true;
             self.planner.reset(estimate.com.xy(), Vector2::zeros(), estimate.rpy.z);
         }
-        // The admittance term K_f F̂_b (paper Eq. acc_admittance) in the heading frame, once the
-        // tare is taken, and not in the controlled stop.
+        // The admittance term K_f F̂_b (paper Eq. acc_admittance) in the heading frame, once
+        // compliant (the landing settled), and not in the controlled stop.
         let heading = Rotation2::new(self.planner.reference().yaw);
         let admittance = if self.admittance_enabled && compliant && !overloaded {
             self.admittance

@@ -23,9 +23,6 @@ use crate::{Configuration, Matrix18, Quadruped, Vector12, Vector18};
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 use tandem_shared::robot::LEG_COUNT;
 
-/// Seconds after start before the tare begins (the robot has landed and settled).
-pub const TARE_SETTLE_S: f64 = 0.2;
-
 /// Tilt beyond which the robot is taken as fallen and only damping is safe [rad].
 pub const FALLEN_TILT_RAD: f64 = 1.0;
 
@@ -108,8 +105,6 @@ pub struct BaseEstimation {
     contact: ContactDetector,
     estimator: Option<StateEstimator>,
     estimator_params: crate::estimation::estimator::EstimatorParams,
-    tare: bool,
-    tare_until_s: f64,
     estimate: Option<BaseEstimate>,
 }
 
@@ -129,19 +124,16 @@ impl BaseEstimation {
             contact: ContactDetector::new(config.contact),
             estimator: None,
             estimator_params: config.estimator,
-            tare: config.wrench.tare,
-            tare_until_s: config.gait.start_after_s,
             estimate: None,
         })
     }
 
-    /// One tick, `elapsed_s` after the first, `dt` after the last.
+    /// One tick, `dt` after the last.
     pub fn update(
         &mut self,
         model: &Quadruped,
         sensors: &Sensors,
         schedule: &GaitSchedule,
-        elapsed_s: f64,
         dt: f64,
     ) -> Result<&BaseEstimate, TickFault> {
         // Filtered joint signals.
@@ -204,24 +196,9 @@ impl BaseEstimation {
         // friction.
         let net_torque: [f64; 12] =
             std::array::from_fn(|j| tau[j] - leg_control::passive_torque(model, j, qd[j]));
-        // The tare: a still stand before the gait starts, after the landing has settled.
-        let taring = self.tare
-            && elapsed_s >= TARE_SETTLE_S
-            && elapsed_s < self.tare_until_s
-            && schedule.standing;
         let wrench = *self
             .wrench
-            .update(
-                &jac,
-                &mass_matrix,
-                &bias,
-                &nu,
-                &net_torque,
-                &rotation,
-                &acceleration,
-                dt,
-                taring,
-            )
+            .update(&jac, &mass_matrix, &bias, &nu, &net_torque, &rotation, &acceleration, dt)
             .map_err(|_| TickFault::SingularLeg)?;
 
         // Contact detection, then the estimator with feet trusted by contact.

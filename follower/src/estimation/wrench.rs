@@ -41,22 +41,43 @@ pub struct WrenchParams {
     pub inertial_terms: bool,
     /// Butterworth cutoff on the base wrench [Hz]; 0: unfiltered.
     pub cutoff_hz: f64,
-    /// Take a tare while standing still before the gait starts (the base estimation stage
-    /// says when).
-    pub tare: bool,
+    /// The estimator's own bias on the base force, in B, subtracted from every estimate [N]:
+    /// what a model that is not exactly the robot leaves behind (the paper's Fig. 10 shows such
+    /// a pre-load). Measured once, as the mean estimate of a still stand with nothing attached;
+    /// never taken at start, where it would hide a load already there (a rod's share, a
+    /// payload strapped on). Zero in simulation, where the model is the robot.
+    pub bias_force_n: [f64; 3],
+    /// The same for the base moment about the trunk origin, in B [N·m].
+    pub bias_moment_nm: [f64; 3],
 }
 
 impl Default for WrenchParams {
-    /// With the inertial term, a 3 Hz low-pass and the tare (docs/decisions.md, Wrench
-    /// estimator inertial term and Wrench estimator filtering).
+    /// With the inertial term, a 3 Hz low-pass and no bias (docs/decisions.md, Wrench
+    /// estimator inertial term, Wrench estimator filtering and Loads present at start).
     fn default() -> Self {
-        Self { inertial_terms: true, cutoff_hz: 3.0, tare: true }
+        Self {
+            inertial_terms: true,
+            cutoff_hz: 3.0,
+            bias_force_n: [0.0; 3],
+            bias_moment_nm: [0.0; 3],
+        }
     }
 }
 
 impl WrenchParams {
     /// Rejects a cutoff the low-pass cannot have at a tick rate of `rate_hz`.
     pub fn validate(&self, rate_hz: f64) -> Result<(), ConfigError> {
+        for (key, bias) in [
+            ("wrench.bias_force_n", &self.bias_force_n),
+            ("wrench.bias_moment_nm", &self.bias_moment_nm),
+        ] {
+            if !bias.iter().all(|b| b.is_finite()) {
+                return Err(ConfigError::Invalid {
+                    key,
+                    problem: "expected finite numbers".into(),
+                });
+            }
+        }
         let c = self.cutoff_hz;
         if c.is_finite() && c >= 0.0 && c < rate_hz / 2.0 {
             Ok(())
@@ -72,27 +93,24 @@ impl WrenchParams {
 /// One estimate.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WrenchEstimate {
-    /// F̂_b's force, filtered and tared, in G [N].
+    /// F̂_b's force, less the bias and filtered, in G [N].
     pub base_force: Vector3<f64>,
-    /// F̂_b's moment about the trunk origin, filtered and tared, in B [N·m].
+    /// F̂_b's moment about the trunk origin, less the bias and filtered, in B [N·m].
     pub base_moment: Vector3<f64>,
     /// F̂_c: the ground reaction at each foot, unfiltered (the contact detector wants it fast),
     /// in G [N].
     pub feet: [Vector3<f64>; LEG_COUNT],
 }
 
-/// The estimator of the module doc with a low-pass on the base wrench and a tare: the mean base
-/// wrench over a still stand, which a model that is not exactly the robot leaves behind
-/// (the paper's Fig. 10 shows such a pre-load), is subtracted from then on (in B, where a model
-/// error is fixed).
+/// The estimator of the module doc with a low-pass on the base wrench and the configured bias
+/// subtracted (in B, where a model error is fixed). Whatever acts on the trunk from the first
+/// tick on, a load already attached included, is estimated like any later force.
 #[derive(Debug, Clone)]
 pub struct WrenchEstimator {
     settings: WrenchParams,
     filter: Option<Butterworth2<6>>,
     previous_nu: Option<Vector18>,
-    tare_sum: Vector6<f64>,
-    tare_samples: u32,
-    tare: Vector6<f64>,
+    bias: Vector6<f64>,
     estimate: WrenchEstimate,
 }
 
@@ -108,9 +126,14 @@ impl WrenchEstimator {
             settings,
             filter,
             previous_nu: None,
-            tare_sum: Vector6::zeros(),
-            tare_samples: 0,
-            tare: Vector6::zeros(),
+            bias: Vector6::new(
+                settings.bias_force_n[0],
+                settings.bias_force_n[1],
+                settings.bias_force_n[2],
+                settings.bias_moment_nm[0],
+                settings.bias_moment_nm[1],
+                settings.bias_moment_nm[2],
+            ),
             estimate: WrenchEstimate::default(),
         })
     }
@@ -120,17 +143,11 @@ impl WrenchEstimator {
         &self.estimate
     }
 
-    /// The tare in force (base force and moment in B).
-    pub fn tare(&self) -> &Vector6<f64> {
-        &self.tare
-    }
-
     /// One update at (q, ν) with the torque reaching the links, `dt` after the last; `rotation`
     /// is R (B to G) and `base_acceleration` the trunk origin's measured acceleration in G (the
     /// IMU's): the base's linear part of ν̇ comes from it, v̇_B = Rᵀ a − ω_B × v_B, because a
     /// difference of the estimated velocity lags and a 15 kg trunk turns every m/s² of error
-    /// into 15 N; the angular and joint parts are backward differences. With `taring` the raw
-    /// base wrench joins the tare's mean.
+    /// into 15 N; the angular and joint parts are backward differences.
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
@@ -142,7 +159,6 @@ impl WrenchEstimator {
         rotation: &Matrix3<f64>,
         base_acceleration: &Vector3<f64>,
         dt: f64,
-        taring: bool,
     ) -> Result<&WrenchEstimate, SingularLeg> {
         let nu_dot = match self.previous_nu {
             Some(previous) if self.settings.inertial_terms => {
@@ -159,12 +175,7 @@ impl WrenchEstimator {
         self.previous_nu = Some(*nu);
         let raw = external_wrench(jacobian, mass_matrix, bias, &nu_dot, torques)?;
         let mut base: Vector6<f64> = raw.fixed_rows::<6>(0).into();
-        if taring {
-            self.tare_sum += base;
-            self.tare_samples += 1;
-            self.tare = self.tare_sum / f64::from(self.tare_samples);
-        }
-        base -= self.tare;
+        base -= self.bias;
         if let Some(filter) = &mut self.filter {
             let input: [f64; 6] = base.into();
             let mut output = [0.0; 6];

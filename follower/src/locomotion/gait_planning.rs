@@ -258,6 +258,7 @@ impl GaitPlanning {
         }
         self.scheduler.predict(mpc_dt, &mut input.contact);
         input.contact[0] = estimate.stance;
+        input.external_force_z_n = estimate.wrench.base_force.z;
         for feet in input.feet.iter_mut() {
             for i in 0..LEG_COUNT {
                 feet[i] = self.swings[i].target;

@@ -178,7 +178,7 @@ impl Default for MpcParams {
             state_weights: [20.0, 20.0, 50.0, 1.0, 1.0, 10.0, 2.0, 2.0, 0.1, 0.05, 0.05, 0.3],
             force_weights: [4e-5; 3],
             friction_margin: 0.0,
-            max_normal_force_n: 150.0,
+            max_normal_force_n: 250.0,
         }
     }
 }
@@ -258,8 +258,9 @@ pub struct MpcSettings {
     /// Least normal force of a stance foot F_z,min [N] (default 0: the row then goes, the pyramid
     /// implies f_z ≥ 0).
     pub min_normal_force: f64,
-    /// Largest normal force of a stance foot F_z,max [N] (default 150, about the Go2's weight:
-    /// enough for two stance feet to carry the robot and a 50 N load).
+    /// Largest normal force of a stance foot F_z,max [N] (default 250: two stance feet carry the
+    /// robot and the paper's 150 N payload with 100 N to spare; docs/decisions.md, Normal force
+    /// limit).
     pub max_normal_force: f64,
     /// Mass m [kg] (default: the Go2's total mass, 15.206 kg).
     pub mass: f64,
@@ -402,6 +403,12 @@ pub struct MpcInput {
     /// entry is not used).
     #[serde(with = "feet")]
     pub feet: Vec<[Vector3<f64>; LEG_COUNT]>,
+    /// The estimated vertical external force on the trunk (G, + up) [N], taken as constant over
+    /// the horizon and acting at the COM: it joins gravity in the dynamics (r̈_z = Σf_z/m − g +
+    /// F_z/m) and the force reference, so a carried load is planned for, not sagged under.
+    /// Absent from older dumps, where it reads 0.
+    #[serde(default)]
+    pub external_force_z_n: f64,
 }
 
 impl MpcInput {
@@ -413,6 +420,7 @@ impl MpcInput {
             reference: vec![state; horizon],
             contact: vec![[true; LEG_COUNT]; horizon],
             feet: vec![feet; horizon],
+            external_force_z_n: 0.0,
         }
     }
 
@@ -437,6 +445,9 @@ impl MpcInput {
         }
         if !self.state.is_finite() || !self.reference.iter().all(MpcState::is_finite) {
             return Err(MpcFailure::BadInput("non-finite state or reference"));
+        }
+        if !self.external_force_z_n.is_finite() {
+            return Err(MpcFailure::BadInput("non-finite external force"));
         }
         if !self.feet.iter().flatten().all(|p| p.iter().all(|v| v.is_finite())) {
             return Err(MpcFailure::BadInput("non-finite foot position"));
@@ -873,8 +884,9 @@ impl ConvexMpc {
             t += 1;
         });
 
-        // b: A_0 x_0 + b for node 0, gravity for the others; the force bounds by contact.
-        let gravity_dv = -s.dt * s.gravity;
+        // b: A_0 x_0 + b for node 0, gravity and the vertical external force for the others;
+        // the force bounds by contact.
+        let gravity_dv = s.dt * (input.external_force_z_n / s.mass - s.gravity);
         for k in 0..horizon {
             let row = STATE_DIM * k;
             self.b[row..row + STATE_DIM].fill(0.0);
@@ -910,7 +922,10 @@ impl ConvexMpc {
         }
         for k in 0..horizon {
             let stance = input.contact[k].iter().filter(|&&c| c).count();
-            let share = if stance > 0 { s.mass * s.gravity / stance as f64 } else { 0.0 };
+            // The feet's share of the weight less the vertical external force (never below 0:
+            // a lift beyond the weight leaves nothing to push).
+            let carried = (s.mass * s.gravity - input.external_force_z_n).max(0.0);
+            let share = if stance > 0 { carried / stance as f64 } else { 0.0 };
             for leg in 0..LEG_COUNT {
                 let column = layout.force(k, leg);
                 let fz_ref = if input.contact[k][leg] { share } else { 0.0 };

@@ -101,6 +101,10 @@ pub struct FeedbackState {
     pub com_velocity: Vector3<f64>,
     /// The centre of mass in B [m].
     pub com_in_base: Vector3<f64>,
+    /// The estimated vertical external force on the trunk (G, + up) [N], fed forward as if at
+    /// the COM: the feet carry the weight less it (a load's pull down included), so a carried
+    /// load does not sag the trunk by its force over k_p.
+    pub external_force_z_n: f64,
 }
 
 /// Where the feedback wrench steers the base.
@@ -119,7 +123,8 @@ pub struct FeedbackTarget {
 }
 
 /// The desired feedback wrench τ_b on the base of Eq. `didc_optimization`: a PD law on the
-/// COM, with the target's acceleration and gravity fed forward, scaled by the mass, and a PD
+/// COM, with the target's acceleration and gravity fed forward, scaled by the mass, less the
+/// estimated vertical external force (fed forward as well), and a PD
 /// law on the attitude (the rotation vector from R to the target heading) scaled by the
 /// trunk's inertia. The paper names τ_b without its law; this is the usual task-space PD of
 /// the MIT Cheetah's balance controller. Returned in the QP's frame: force in B, moment about
@@ -145,7 +150,8 @@ impl FeedbackLaw {
             + k.kd_linear.component_mul(&(target.com_velocity - state.com_velocity))
             + target.com_acceleration
             + Vector3::new(0.0, 0.0, self.gravity))
-            * self.mass_kg;
+            * self.mass_kg
+            - Vector3::new(0.0, 0.0, state.external_force_z_n);
         let desired = Rotation3::from_axis_angle(&Vector3::z_axis(), target.yaw);
         let attitude_error =
             (desired * Rotation3::from_matrix_unchecked(r).inverse()).scaled_axis();
@@ -475,7 +481,7 @@ impl Default for QpParams {
             kd_linear: [10.0, 10.0, 20.0],
             kp_angular: [3000.0, 3000.0, 200.0],
             kd_angular: [150.0, 150.0, 30.0],
-            max_normal_force_n: 150.0,
+            max_normal_force_n: 250.0,
             max_iterations: 200,
             tolerance: 1e-6,
         }
@@ -832,6 +838,7 @@ mod tests {
             com: Vector3::new(1.0, 2.0, 0.3),
             com_velocity: Vector3::zeros(),
             com_in_base: Vector3::new(0.02, 0.0, -0.01),
+            external_force_z_n: 0.0,
         }
     }
 
@@ -854,6 +861,23 @@ mod tests {
         assert!((wrench.fixed_rows::<3>(0) - weight_b).norm() < 1e-12, "{wrench}");
         let moment = state.com_in_base.cross(&weight_b);
         assert!((wrench.fixed_rows::<3>(3) - moment).norm() < 1e-12, "the weight's moment");
+    }
+
+    /// A load pulling the trunk down by 60 N (a rod's share) is carried by the feet on top of
+    /// the weight, at the COM; a lift of the same size takes as much off.
+    #[test]
+    fn a_vertical_load_is_fed_forward_at_the_com() {
+        let (law, yaw) = (law(), 0.3);
+        let free = state(yaw);
+        let on_target = law.wrench(&free, &target_of(&free, yaw));
+        for load in [-60.0, 60.0] {
+            let loaded = FeedbackState { external_force_z_n: load, ..free };
+            let change = law.wrench(&loaded, &target_of(&loaded, yaw)) - on_target;
+            let force_b = free.rotation.transpose() * Vector3::new(0.0, 0.0, -load);
+            assert!((change.fixed_rows::<3>(0) - force_b).norm() < 1e-12, "{change}");
+            let moment = free.com_in_base.cross(&force_b);
+            assert!((change.fixed_rows::<3>(3) - moment).norm() < 1e-12, "{change}");
+        }
     }
 
     #[test]

@@ -88,6 +88,7 @@ impl WholeBody {
             com: estimate.com,
             com_velocity: estimate.com_velocity,
             com_in_base: estimate.com_in_base,
+            external_force_z_n: estimate.wrench.base_force.z,
         };
         let mut mpc_forces = Vector12::zeros();
         for i in 0..LEG_COUNT {
