@@ -318,7 +318,8 @@ pub fn relative_difference(a: Option<f64>, b: Option<f64>) -> Option<f64> {
 }
 
 /// The backends side by side as Markdown: each scenario's outcome on both, then every metric
-/// with its relative difference, those beyond 10 % marked.
+/// with its difference and relative difference, those beyond 10 % marked (a metric near 0, a
+/// mean error of a millimetre say, can differ by far more than 10 % and by little).
 pub fn backends_markdown(pairs: &[BackendPair]) -> String {
     let mut out =
         String::from("| scenario | rapier | MuJoCo | metrics beyond 10 % |\n|---|---|---|---|\n");
@@ -330,7 +331,8 @@ pub fn backends_markdown(pairs: &[BackendPair]) -> String {
         )
     };
     let mut rows = String::from(
-        "\n| scenario | metric | rapier | MuJoCo | relative difference |\n|---|---|---|---|---|\n",
+        "\n| scenario | metric | rapier | MuJoCo | MuJoCo − rapier | relative difference |\n\
+         |---|---|---|---|---|---|\n",
     );
     for pair in pairs {
         let mut names: Vec<&String> =
@@ -355,10 +357,11 @@ pub fn backends_markdown(pairs: &[BackendPair]) -> String {
                 }
             };
             rows += &format!(
-                "| {} | {name} | {} | {} | {mark} |\n",
+                "| {} | {name} | {} | {} | {} | {mark} |\n",
                 pair.scenario,
                 number(r),
-                number(m)
+                number(m),
+                number(r.zip(m).map(|(r, m)| m - r))
             );
         }
         out += &format!(

@@ -106,7 +106,7 @@ fn main() -> ExitCode {
             match runner::run(&scenario, &options) {
                 Ok(summary) => {
                     println!(
-                        "{}: {} ({} s simulated, {:.1}× real time)",
+                        "{}: {} ({:.3} s simulated, {:.1}× real time)",
                         summary.scenario,
                         if summary.passed { "passed" } else { "FAILED" },
                         summary.sim_time_s,
