@@ -44,8 +44,15 @@ fn cbf(c: &mut Criterion) {
     let base = Isometry3::new(Vector3::new(1.0, 2.0, 0.3), Vector3::z() * 0.4);
     let rod = Segment { start: Vector3::new(0.2, 0.0, 0.1), end: Vector3::new(0.9, 0.0, 0.3) };
     let params = tandem_follower::compliance::cbf::CbfParams::default();
+    let mut body = tandem_follower::compliance::self_shape::SelfShape::new(
+        &tandem_follower::model::RobotModel::go2(),
+        &tandem_follower::model::PayloadParams::default(),
+        params.self_margin_m,
+    );
+    let stand = tandem_follower::Vector12::from_fn(|i, _| [0.0, 0.9, -1.8][i % 3]);
+    body.pose(&tandem_follower::Quadruped::go2(), &stand);
     let mut filter = Cbf::new(params, 1.0).expect("the defaults are valid");
-    let stats = filter.observe(0.0, &cloud, &lidar, &base, Some(rod)).expect("first cloud");
+    let stats = filter.observe(0.0, &cloud, &lidar, &base, &body, Some(rod)).expect("first cloud");
     println!(
         "cloud of {}: {} in the crop, {} of them self-filtered, obstacle {:?}",
         cloud.len(),
@@ -57,7 +64,7 @@ fn cbf(c: &mut Criterion) {
     c.bench_function("cbf observe (20,000 points, rod attached)", |b| {
         b.iter(|| {
             t += 0.1;
-            filter.observe(t, black_box(&cloud), &lidar, &base, Some(rod))
+            filter.observe(t, black_box(&cloud), &lidar, &base, &body, Some(rod))
         })
     });
     c.bench_function("reference: one dot product per point (machine speed)", |b| {

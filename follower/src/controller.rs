@@ -218,7 +218,7 @@ impl Follower {
         Ok(Self {
             dt: 1.0 / config.control.rate_hz,
             estimation: BaseEstimation::new(&config, site("imu"))?,
-            compliance: Compliance::new(&config, site("lidar"))?,
+            compliance: Compliance::new(&config, model, site("lidar"))?,
             report: TickReport::new(*gait.taps()),
             gait,
             mpc: crate::mpc_worker::runner(settings.clone(), &config.mpc)?,
@@ -327,7 +327,7 @@ impl Controller for Follower {
     fn lidar(&mut self, time_s: f64, points: &[[f32; 3]]) {
         if self.report.counters.ticks > 0 {
             let pose = self.report.pose;
-            self.compliance.observe(time_s, points, &pose);
+            self.compliance.observe(&self.model, time_s, points, &pose);
             self.report.cloud = self.compliance.cloud();
         }
     }

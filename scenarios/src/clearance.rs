@@ -12,6 +12,11 @@
 //!   robot or the person. A contact starts at a distance of at most [`CONTACT_M`] and ends only
 //!   once the distance exceeds [`RELEASE_M`], so a body resting on a face counts once.
 //!
+//! Beside them, the true horizontal distance from each robot's trunk origin to the nearest box
+//! or other robot ([`Clearance::base_distance`]: from the vertical segment through the origin,
+//! [`BASE_AXIS_M`] high, to their shapes), what the CBF's own distance estimates: the person
+//! is left out there, as the LiDAR does not see it (it is not a collider).
+//!
 //! The person of a carrying scenario is a standing capsule ([`PERSON_RADIUS_M`],
 //! [`PERSON_HEIGHT_M`]) whose axis is [`PERSON_REACH_M`] beyond the hand along the rod's initial
 //! horizontal direction, and moves with the hand: an arm's length in front of a body of
@@ -24,12 +29,15 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d_f64::parry::query;
 use rapier3d_f64::prelude::SharedShape;
 use tandem_follower::Quadruped;
-use tandem_shared::robot::{Leg, LegJoint};
+use tandem_follower::model::kinematics::pose_slot;
 
 /// A body is in contact at this distance or less [m].
 pub const CONTACT_M: f64 = 1e-3;
 /// A contact ends once the distance exceeds this [m].
 pub const RELEASE_M: f64 = 5e-3;
+/// The height range of the vertical segment through a trunk origin whose distance to the
+/// obstacles is the base's true distance: from the ground to a metre up [m].
+pub const BASE_AXIS_M: (f64, f64) = (0.0, 1.0);
 /// The person's radius [m].
 pub const PERSON_RADIUS_M: f64 = 0.2;
 /// The person's height [m].
@@ -65,6 +73,7 @@ struct RobotShapes {
     touching: bool,
     collisions: u32,
     done: bool,
+    base_distance: Option<f64>,
 }
 
 /// The accumulator of every robot's clearance.
@@ -92,8 +101,9 @@ impl Clearance {
                 let kinematics = Quadruped::from_model(&spec.model)
                     .expect("the runner's robots are validated quadrupeds");
                 let mut pieces = Vec::new();
-                for body in &spec.model.bodies {
-                    let pose_index = pose_index(&body.name);
+                for (index, body) in spec.model.bodies.iter().enumerate() {
+                    let pose_index =
+                        pose_slot(&spec.model, index).expect("a validated quadruped's body");
                     for geom in &body.geoms {
                         let (shape, local) = geom_shape(geom);
                         pieces.push(Piece {
@@ -126,6 +136,7 @@ impl Clearance {
                     touching: false,
                     collisions: 0,
                     done: false,
+                    base_distance: None,
                 }
             })
             .collect();
@@ -186,6 +197,9 @@ impl Clearance {
         }
         if !self.has_obstacles() {
             return;
+        }
+        for (i, config) in configs.iter().enumerate() {
+            self.robots[i].base_distance = self.seen_distance(i, &config.position);
         }
         for i in 0..self.robots.len() {
             if fallen.get(i).copied().unwrap_or(false) || self.robots[i].done {
@@ -253,6 +267,41 @@ impl Clearance {
         (nearest, nearest_body)
     }
 
+    /// The true horizontal distance from robot `i`'s trunk origin to the nearest box or other
+    /// robot after the last step (`None` without either).
+    pub fn base_distance(&self, i: usize) -> Option<f64> {
+        self.robots.get(i).and_then(|r| r.base_distance)
+    }
+
+    fn seen_distance(&self, i: usize, origin: &Vector3<f64>) -> Option<f64> {
+        let half = 0.5 * (BASE_AXIS_M.1 - BASE_AXIS_M.0);
+        let axis = Isometry3::translation(origin.x, origin.y, BASE_AXIS_M.0 + half);
+        let segment = SharedShape::segment(
+            rapier3d_f64::math::Vector::new(0.0, 0.0, -half),
+            rapier3d_f64::math::Vector::new(0.0, 0.0, half),
+        );
+        let boxes = self.boxes.iter().map(|(pose, shape, _)| (*pose, shape));
+        let robots = self
+            .robots
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .flat_map(|(_, r)| r.placed.iter().map(|p| (p.pose, &r.pieces[p.piece].shape)));
+        boxes
+            .chain(robots)
+            .filter_map(|(pose, shape)| {
+                query::distance(
+                    &pose_to_glam(&axis),
+                    segment.as_ref(),
+                    &pose_to_glam(&pose),
+                    shape.as_ref(),
+                )
+                .ok()
+                .map(|d| d.distance)
+            })
+            .reduce(f64::min)
+    }
+
     /// Writes each robot's metrics after its prefix (`NAME.` in a team, empty alone).
     pub fn write(&self, prefixes: &[String], metrics: &mut Metrics) {
         if !self.has_obstacles() {
@@ -265,16 +314,6 @@ impl Clearance {
     }
 }
 
-/// Where a model body's pose is in [`Quadruped::body_poses`]: each leg's hip, thigh and calf
-/// after the trunk (a validated quadruped has no body but these and its root, the trunk).
-fn pose_index(name: &str) -> usize {
-    Leg::ALL
-        .iter()
-        .flat_map(|leg| LegJoint::ALL.iter().enumerate().map(move |(k, joint)| (leg, k, joint)))
-        .find(|(leg, _, joint)| name == format!("{}_{}", leg.prefix(), joint.suffix()))
-        .map_or(0, |(leg, k, _)| 1 + 3 * leg.index() + k)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -282,6 +321,7 @@ mod tests {
     use std::sync::Arc;
     use tandem_follower::model::RobotModel;
     use tandem_follower::{Configuration, Vector12};
+    use tandem_shared::robot::Leg;
 
     fn robot(name: &str, x: f64, yaw: f64) -> RobotSpec {
         let mut initial = Configuration::level(Vector12::zeros());

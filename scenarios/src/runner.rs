@@ -149,6 +149,10 @@ struct RobotRun {
     /// undeclared payload), along −z [N]: an external force the estimator should see.
     unmodelled_weight: Vector3<f64>,
     trunk: TrunkStats,
+    /// |CBF distance − true base distance| while the CBF sees an obstacle.
+    obstacle_error: Stats,
+    /// The true base distance to the nearest box or robot.
+    base_distance: Stats,
     fell_at: Option<f64>,
     plot: RobotPlot,
 }
@@ -320,6 +324,9 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
             fallen[i] = robot.fell_at.is_some();
         }
         clearance.step(&configs, rod.hand_point(t), &fallen);
+        for (i, robot) in robots.iter_mut().enumerate() {
+            robot.judge_obstacle_distance(clearance.base_distance(i));
+        }
         rod.measure(sim.as_ref(), t, t >= settle);
         if truth_gate.fires(step) {
             rod.record(&mut log, t)?;
@@ -356,6 +363,13 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         robot.tracking.write(&robot.prefix, &mut metrics);
         if let Some(response) = &robot.response {
             response.write(&robot.prefix, &mut metrics);
+        }
+        if robot.base_distance.min().is_some() {
+            metrics.set(format!("{}min_base_distance_m", robot.prefix), robot.base_distance.min());
+        }
+        if robot.obstacle_error.max().is_some() {
+            let name = format!("{}obstacle_distance_error_max_m", robot.prefix);
+            metrics.set(name, robot.obstacle_error.max());
         }
     }
     let prefixes: Vec<String> = robots.iter().map(|r| r.prefix.clone()).collect();
@@ -466,6 +480,8 @@ impl RobotRun {
                     * world.gravity,
             ),
             trunk: TrunkStats::default(),
+            obstacle_error: Stats::default(),
+            base_distance: Stats::default(),
             fell_at: None,
             plot: RobotPlot::default(),
         })
@@ -527,6 +543,22 @@ impl RobotRun {
             self.tracking.observe(t, &telemetry, &load, c.position.z);
         }
         fell
+    }
+
+    /// Scores the CBF's distance to the obstacle, while it sees one, against the true distance
+    /// from the trunk origin to the nearest box or robot after this step.
+    fn judge_obstacle_distance(&mut self, truth: Option<f64>) {
+        if let Some(truth) = truth
+            && self.fell_at.is_none()
+        {
+            self.base_distance.add(truth);
+        }
+        if let (Some(telemetry), Some(truth)) = (self.controller.telemetry(), truth)
+            && telemetry.obstacle_distance_m.is_finite()
+            && self.fell_at.is_none()
+        {
+            self.obstacle_error.add((telemetry.obstacle_distance_m - truth).abs());
+        }
     }
 
     /// A truth sample at `t`, at the log's truth rate: recorded, and plotted with the

@@ -17,7 +17,7 @@ use tandem_shared::command::VelocityCommand;
 
 /// The follower's shipped scenarios (locomotion, then the paper's experiments); each must pass
 /// on rapier.
-const FOLLOWER_CASES: [&str; 16] = [
+const FOLLOWER_CASES: [&str; 17] = [
     "trot-in-place",
     "walk-forward",
     "walk-lateral",
@@ -30,6 +30,7 @@ const FOLLOWER_CASES: [&str; 16] = [
     "paper-loaded-push",
     "paper-loaded-push-declared",
     "paper-cbf-box",
+    "cbf-box-inside-margin",
     "admittance-steps",
     "overload-stop",
     "human-robot-carry",
@@ -58,7 +59,7 @@ fn the_follower_scenarios_pass_on_rapier() {
         assert!(compliance.contains("gait period"), "{name}");
         assert_eq!(
             compliance.contains("distance to the nearest obstacle"),
-            name == "paper-cbf-box" || name == "robot-robot-carry",
+            matches!(name, "paper-cbf-box" | "cbf-box-inside-margin" | "robot-robot-carry"),
             "{name}: the obstacle panel"
         );
         let forces = std::fs::read_to_string(out.join("go2_forces.svg")).unwrap();

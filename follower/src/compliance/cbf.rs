@@ -7,8 +7,10 @@
 //!
 //! [`Cbf::observe`] takes each LiDAR cloud (10 Hz). Every point is moved from the LiDAR frame
 //! into the base frame B and kept only inside the [`CropBox`] ahead of the robot; the self
-//! filter then drops points on the trunk (a box around B's origin) and, while a rod is attached,
+//! filter then drops points on the robot's own body (its collision primitives at the current
+//! joint angles, [`SelfShape`], inflated by `self_margin_m`) and, while a rod is attached,
 //! points within its radius of the rod's axis (the person's hand at the far end lies there too).
+//! Nothing else is dropped: a box beside the legs or just ahead of the head is seen.
 //! Of the rest, the point nearest to the base origin in the horizontal plane is the obstacle: the
 //! paper finds it by KNN with FLANN, a linear scan is exact and allocates nothing. It is stored
 //! in the world frame, so that it stays where it was seen while the robot moves between clouds.
@@ -69,6 +71,7 @@
 //! Without an obstacle the nominal passes unchanged and `obstacle` is false; `h`, `gamma` and
 //! `distance_m` are then `f64::MAX` (finite, but meaningless: test `obstacle` first).
 
+use crate::compliance::self_shape::SelfShape;
 use crate::config::{non_negative, positive};
 use nalgebra::{Isometry3, Point3, Vector2, Vector3};
 
@@ -145,9 +148,9 @@ pub struct CbfParams {
     pub margin_m: f64,
     /// Where obstacles are looked for (B).
     pub crop_m: CropBox,
-    /// Half extents of the box around B's origin whose points are the robot's own (trunk and
-    /// legs: the LiDAR sees the front legs) [m].
-    pub trunk_half_extents_m: [f64; 3],
+    /// Points within this distance of the robot's own body (its collision primitives at the
+    /// current joint angles, a declared payload included) are the robot's [m].
+    pub self_margin_m: f64,
     /// The rod's segment in B, mount then far end (`[]` without a rod) [m].
     pub rod_m: Vec<[f64; 3]>,
     /// Points this close to the rod's axis are the rod's or the hand's [m].
@@ -164,7 +167,7 @@ impl Default for CbfParams {
             horizon_s: 0.5,
             margin_m: 0.3,
             crop_m: CropBox::from([0.1, 2.0, 0.6, -0.25, 0.5]),
-            trunk_half_extents_m: [0.25, 0.2, 0.3],
+            self_margin_m: 0.03,
             rod_m: Vec::new(),
             rod_radius_m: 0.08,
             stale_after_s: 0.5,
@@ -207,10 +210,12 @@ impl CbfParams {
             "finite and above crop.z_min_m",
             c.z_max_m,
         )?;
-        let axes = ["trunk_half_extents_m.x", "trunk_half_extents_m.y", "trunk_half_extents_m.z"];
-        for (field, v) in axes.into_iter().zip(self.trunk_half_extents_m.iter()) {
-            check(non_negative(*v), field, "non-negative", *v)?;
-        }
+        check(
+            non_negative(self.self_margin_m),
+            "self_margin_m",
+            "non-negative",
+            self.self_margin_m,
+        )?;
         check(non_negative(self.rod_radius_m), "rod_radius_m", "non-negative", self.rod_radius_m)?;
         check(
             matches!(self.rod_m.len(), 0 | 2) && self.rod_m.iter().flatten().all(|x| x.is_finite()),
@@ -476,6 +481,7 @@ impl Cbf {
         points: &[[f32; 3]],
         lidar_in_base: &Isometry3<f64>,
         base_in_world: &Isometry3<f64>,
+        body: &SelfShape,
         rod: Option<Segment>,
     ) -> Option<CloudStats> {
         if !time_s.is_finite() || self.last_cloud_s.is_some_and(|last| time_s < last) {
@@ -483,7 +489,6 @@ impl Cbf {
         }
         let p = &self.params;
         let crop = &p.crop_m;
-        let trunk = Vector3::from(p.trunk_half_extents_m);
         let rod = rod.map(|segment| Capsule::new(&segment, p.rod_radius_m));
         let r = lidar_in_base.rotation.to_rotation_matrix().into_inner();
         let t = lidar_in_base.translation.vector;
@@ -506,10 +511,7 @@ impl Cbf {
                     continue;
                 }
                 stats.in_crop += 1;
-                let on_trunk = in_base.x.abs() <= trunk.x
-                    && in_base.y.abs() <= trunk.y
-                    && in_base.z.abs() <= trunk.z;
-                if on_trunk || rod.is_some_and(|rod| rod.contains(&in_base)) {
+                if body.contains(&in_base) || rod.is_some_and(|rod| rod.contains(&in_base)) {
                     stats.self_filtered += 1;
                     continue;
                 }
@@ -608,6 +610,16 @@ mod tests {
         Cbf::new(params(), A_MAX).expect("the defaults are valid")
     }
 
+    /// The Go2's body at its stand pose, as the follower's self filter sees it.
+    fn body() -> SelfShape {
+        let model = crate::model::RobotModel::go2();
+        let mut body =
+            SelfShape::new(&model, &crate::model::PayloadParams::default(), params().self_margin_m);
+        let stand = crate::Vector12::from_fn(|i, _| [0.0, 0.9, -1.8][i % 3]);
+        body.pose(&crate::Quadruped::go2(), &stand);
+        body
+    }
+
     /// B's pose in the world: standing at (x, y), 0.3 m high, heading `yaw`.
     fn pose(x: f64, y: f64, yaw: f64) -> Isometry3<f64> {
         Isometry3::new(Vector3::new(x, y, 0.3), Vector3::z() * yaw)
@@ -616,7 +628,7 @@ mod tests {
     /// A filter that saw `points` (given in B: the LiDAR at B's origin) from `base` at t = 0.
     fn seeing(points: &[[f32; 3]], base: &Isometry3<f64>, rod: Option<Segment>) -> Cbf {
         let mut cbf = cbf();
-        cbf.observe(0.0, points, &Isometry3::identity(), base, rod).expect("first cloud");
+        cbf.observe(0.0, points, &Isometry3::identity(), base, &body(), rod).expect("first cloud");
         cbf
     }
 
@@ -673,7 +685,7 @@ mod tests {
         params.crop_m.x_max_m = 6.0;
         let mut cbf = Cbf::new(params, A_MAX).unwrap();
         let base = pose(0.0, 0.0, 0.0);
-        cbf.observe(0.0, &[[5.0, 0.0, 0.0]], &Isometry3::identity(), &base, NONE).unwrap();
+        cbf.observe(0.0, &[[5.0, 0.0, 0.0]], &Isometry3::identity(), &base, &body(), NONE).unwrap();
         let nominal = Vector2::new(0.4, -0.2);
         let out = cbf.filter(0.0, xy(&base), Vector2::new(0.1, 0.0), nominal);
         // H = 5 − 0.3 − 0.5·0.1 − ½·0.01 = 4.645 > 0, and Γ' = −0.1 + 500 H − 0.6·0.4 > 0.
@@ -690,7 +702,8 @@ mod tests {
             [[-0.5, 0.0, 0.0], [1.0, 0.0, 0.8], [1.0, 0.0, -0.4], [1.0, 0.7, 0.0], [2.5, 0.0, 0.0]];
         for cloud in [&outside[..], &[]] {
             let mut cbf = cbf();
-            let stats = cbf.observe(0.0, cloud, &Isometry3::identity(), &base, NONE).unwrap();
+            let stats =
+                cbf.observe(0.0, cloud, &Isometry3::identity(), &base, &body(), NONE).unwrap();
             assert_eq!(stats, CloudStats::default());
             let nominal = Vector2::new(0.3, 0.1);
             let out = cbf.filter(0.01, xy(&base), Vector2::new(2.0, 0.0), nominal);
@@ -716,7 +729,7 @@ mod tests {
         let stale = cbf.filter(3.0, xy(&base), v, Vector2::zeros());
         assert!(stale.obstacle && stale.stale && stale.active);
         assert_eq!(stale.acceleration, fresh.acceleration);
-        cbf.observe(3.1, &[], &Isometry3::identity(), &base, NONE).unwrap();
+        cbf.observe(3.1, &[], &Isometry3::identity(), &base, &body(), NONE).unwrap();
         let cleared = cbf.filter(3.2, xy(&base), v, Vector2::zeros());
         assert!(!cleared.obstacle && !cleared.stale && !cleared.active);
     }
@@ -725,10 +738,10 @@ mod tests {
     fn older_or_unstamped_clouds_are_ignored() {
         let base = pose(0.0, 0.0, 0.0);
         let mut cbf = cbf();
-        cbf.observe(1.0, &[[0.5, 0.3, 0.0]], &Isometry3::identity(), &base, NONE).unwrap();
+        cbf.observe(1.0, &[[0.5, 0.3, 0.0]], &Isometry3::identity(), &base, &body(), NONE).unwrap();
         let kept = *cbf.obstacle().unwrap();
-        assert!(cbf.observe(0.9, &[], &Isometry3::identity(), &base, NONE).is_none());
-        assert!(cbf.observe(f64::NAN, &[], &Isometry3::identity(), &base, NONE).is_none());
+        assert!(cbf.observe(0.9, &[], &Isometry3::identity(), &base, &body(), NONE).is_none());
+        assert!(cbf.observe(f64::NAN, &[], &Isometry3::identity(), &base, &body(), NONE).is_none());
         assert_eq!(cbf.obstacle(), Some(&kept));
         assert_eq!(cbf.last_cloud_s(), Some(1.0));
     }
@@ -768,7 +781,7 @@ mod tests {
         let cloud = [[nan, 0.0, 0.0], [0.3, inf, 0.0], [-inf, 0.0, 0.0], [1.0, 0.1, 0.0]];
         let mut cbf = cbf();
         let lidar = Isometry3::new(Vector3::new(0.2, 0.0, 0.1), Vector3::new(0.0, 0.05, 0.1));
-        let stats = cbf.observe(0.0, &cloud, &lidar, &pose(0.0, 0.0, 0.0), NONE).unwrap();
+        let stats = cbf.observe(0.0, &cloud, &lidar, &pose(0.0, 0.0, 0.0), &body(), NONE).unwrap();
         assert_eq!(stats.in_crop, 1);
         let expected = lidar * Point3::new(1.0, 0.1, 0.0);
         let o = cbf.obstacle().unwrap().position_world;
@@ -794,7 +807,7 @@ mod tests {
         assert!(params().crop_m.contains(&in_base), "{in_base}");
         let base = pose(0.0, 0.0, 0.0);
         let mut cbf = cbf();
-        let stats = cbf.observe(0.0, &[q], &lidar, &base, NONE).unwrap();
+        let stats = cbf.observe(0.0, &[q], &lidar, &base, &body(), NONE).unwrap();
         assert_eq!(stats, CloudStats { in_crop: 1, self_filtered: 0 });
         let o = cbf.obstacle().unwrap().position_world;
         assert!((o - (in_base + Vector3::new(0.0, 0.0, 0.3))).norm() < 1e-12, "{o}");
@@ -833,7 +846,10 @@ mod tests {
             let dir = Vector3::new(phi.sin() * theta.cos(), phi.sin() * theta.sin(), phi.cos());
             push(&mut cloud, rod.end + dir * (0.07 * (k % 7.0 + 1.0) / 7.0));
         }
-        let h = Vector3::from(params().trunk_half_extents_m);
+        // The trunk's own box (the model's `trunk` geom) and the head's spheres' centres.
+        let h = Vector3::new(0.1881, 0.04675, 0.057);
+        push(&mut cloud, Vector3::new(0.293, 0.0, -0.06));
+        push(&mut cloud, Vector3::new(0.285, 0.0, 0.01));
         for i in 0..=10 {
             for j in 0..=6 {
                 for k in 0..=4 {
@@ -851,12 +867,13 @@ mod tests {
         let base = pose(0.3, 0.1, -0.4);
         let cloud = rod_trunk_and_hand();
         let mut cbf = cbf();
-        let stats = cbf.observe(0.0, &cloud, &Isometry3::identity(), &base, Some(rod())).unwrap();
+        let stats =
+            cbf.observe(0.0, &cloud, &Isometry3::identity(), &base, &body(), Some(rod())).unwrap();
         assert!(stats.in_crop > 1000 && stats.self_filtered == stats.in_crop, "{stats:?}");
         let out = cbf.filter(0.0, xy(&base), Vector2::new(0.5, 0.0), Vector2::zeros());
         assert!(!out.obstacle && !out.active);
         // Without the rod attached its points are an obstacle: the filter is what removes them.
-        cbf.observe(0.1, &cloud, &Isometry3::identity(), &base, NONE).unwrap();
+        cbf.observe(0.1, &cloud, &Isometry3::identity(), &base, &body(), NONE).unwrap();
         assert!(cbf.obstacle().is_some());
     }
 
@@ -870,7 +887,8 @@ mod tests {
             }
         }
         let mut cbf = cbf();
-        let stats = cbf.observe(0.0, &cloud, &Isometry3::identity(), &base, Some(rod())).unwrap();
+        let stats =
+            cbf.observe(0.0, &cloud, &Isometry3::identity(), &base, &body(), Some(rod())).unwrap();
         assert!(stats.self_filtered < stats.in_crop);
         let o = cbf.obstacle().unwrap().position_world;
         // The face's nearest points are those at y = 0, 0.8 m ahead.
@@ -918,7 +936,7 @@ mod tests {
             ("crop.half_width_m", |p| p.crop_m.half_width_m = 0.0),
             ("crop.z_min_m", |p| p.crop_m.z_min_m = f64::NEG_INFINITY),
             ("crop.z_max_m", |p| p.crop_m.z_max_m = -0.3),
-            ("trunk_half_extents_m.y", |p| p.trunk_half_extents_m[1] = -0.1),
+            ("self_margin_m", |p| p.self_margin_m = -0.1),
             ("rod_m", |p| p.rod_m = vec![[0.0; 3]]),
             ("rod_radius_m", |p| p.rod_radius_m = f64::INFINITY),
             ("stale_after_s", |p| p.stale_after_s = 0.0),
@@ -935,9 +953,10 @@ mod tests {
         assert_eq!(err.field, "max_acceleration", "{err}");
     }
 
-    /// A point somewhere in the default crop and outside the trunk box.
+    /// A point somewhere in the default crop and beyond the body's reach (the head ends 0.34 m
+    /// ahead, and the margin is 3 cm).
     fn ahead() -> impl Strategy<Value = [f32; 3]> {
-        (0.3f32..2.0, -0.6f32..0.6, -0.25f32..0.5).prop_map(|(x, y, z)| [x, y, z])
+        (0.4f32..2.0, -0.6f32..0.6, -0.25f32..0.5).prop_map(|(x, y, z)| [x, y, z])
     }
 
     fn base_pose() -> impl Strategy<Value = Isometry3<f64>> {
@@ -1086,7 +1105,7 @@ mod tests {
                 c.contains(&b.coords)
             }).count();
             let mut cbf = cbf();
-            let stats = cbf.observe(0.0, &cloud, &lidar, &pose(0.0, 0.0, 0.0), NONE).unwrap();
+            let stats = cbf.observe(0.0, &cloud, &lidar, &pose(0.0, 0.0, 0.0), &body(), NONE).unwrap();
             prop_assert_eq!(stats.in_crop, exact);
         }
 
@@ -1102,8 +1121,7 @@ mod tests {
             let cbf = seeing(&cloud, &base, rod);
             // Brute force with the public geometry: yaw alone leaves B's xy distances as they are.
             let kept = cloud.iter().map(|q| Vector3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]))).filter(|q| {
-                let h = Vector3::from(p.trunk_half_extents_m);
-                let on_trunk = q.x.abs() <= h.x && q.y.abs() <= h.y && q.z.abs() <= h.z;
+                let on_trunk = body().contains(q);
                 let on_rod = rod.is_some_and(|r| r.distance_squared(q) <= p.rod_radius_m * p.rod_radius_m);
                 p.crop_m.contains(q) && !on_trunk && !on_rod
             });

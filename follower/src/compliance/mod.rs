@@ -5,14 +5,18 @@
 pub mod admittance;
 pub mod base_planner;
 pub mod cbf;
+pub mod self_shape;
 
 use crate::compliance::admittance::{AdmittanceLaw, OverloadGuard};
 use crate::compliance::base_planner::{BasePlanner, BaseReference, PlannerInput};
 use crate::compliance::cbf::{Cbf, CbfOutput, CloudStats, InvalidCbfParam, Segment};
+use crate::compliance::self_shape::SelfShape;
 use crate::config::{ConfigError, FollowerConfig};
 use crate::estimation::BaseEstimate;
 use crate::estimation::filters::{Butterworth2, CutoffError};
+use crate::model::RobotModel;
 use crate::port::LeaderInput;
+use crate::{Quadruped, Vector12};
 use nalgebra::{Isometry3, Rotation2, Vector2};
 use tandem_shared::command::VelocityCommand;
 
@@ -65,6 +69,9 @@ pub struct Compliance {
     cbf: Cbf,
     cbf_enabled: bool,
     lidar_in_base: Isometry3<f64>,
+    body: SelfShape,
+    /// The joint angles of the last tick, where the body stands when a cloud comes.
+    joints: Vector12,
     rod: Option<Segment>,
     planner: BasePlanner,
     command_timeout_s: f64,
@@ -75,9 +82,11 @@ pub struct Compliance {
 }
 
 impl Compliance {
-    /// The stage for a follower configured by `config`, its LiDAR mounted at `lidar_in_base`.
+    /// The stage for a follower of body `model` configured by `config`, its LiDAR mounted at
+    /// `lidar_in_base`.
     pub fn new(
         config: &FollowerConfig,
+        model: &RobotModel,
         lidar_in_base: Isometry3<f64>,
     ) -> Result<Self, ComplianceError> {
         let a_max = config.planner.max_acceleration();
@@ -90,6 +99,8 @@ impl Compliance {
             cbf: Cbf::new(config.cbf.clone(), a_max.x)?,
             cbf_enabled: config.cbf.enabled,
             lidar_in_base,
+            body: SelfShape::new(model, &config.payload, config.cbf.self_margin_m),
+            joints: Vector12::zeros(),
             rod: config.cbf.rod(),
             planner: BasePlanner::new(config.planner, Vector2::zeros(), 0.0),
             command_timeout_s: config.control.command_timeout_s,
@@ -111,12 +122,27 @@ impl Compliance {
     }
 
     /// Takes a LiDAR cloud stamped `time_s` (points in the LiDAR frame) with the trunk at
-    /// `base_in_world`; with the CBF off it is ignored.
-    pub fn observe(&mut self, time_s: f64, points: &[[f32; 3]], base_in_world: &Isometry3<f64>) {
-        if self.cbf_enabled
-            && let Some(stats) =
-                self.cbf.observe(time_s, points, &self.lidar_in_base, base_in_world, self.rod)
-        {
+    /// `base_in_world` and the legs where the last tick found them on `model`; with the CBF off
+    /// it is ignored. Allocates nothing.
+    pub fn observe(
+        &mut self,
+        model: &Quadruped,
+        time_s: f64,
+        points: &[[f32; 3]],
+        base_in_world: &Isometry3<f64>,
+    ) {
+        if !self.cbf_enabled {
+            return;
+        }
+        self.body.pose(model, &self.joints);
+        if let Some(stats) = self.cbf.observe(
+            time_s,
+            points,
+            &self.lidar_in_base,
+            base_in_world,
+            &self.body,
+            self.rod,
+        ) {
             self.cloud = stats;
         }
     }
@@ -131,6 +157,7 @@ impl Compliance {
         dt: f64,
     ) -> ComplianceOutput {
         let wrench = &estimate.wrench;
+        self.joints = Vector12::from(estimate.joint_position);
         // |F|max = μ N from the estimated normal forces, for K_f and the guard; beyond it for
         // long, a controlled stop (once compliant: before, the robot is still landing). F̂ is
         // low-passed, so N is low-passed alike: the raw sum jumps by half at every touchdown,

@@ -25,7 +25,7 @@
 use crate::model::quadruped::{Configuration, LegModel, Matrix18, Quadruped, Vector12, Vector18};
 use crate::model::spatial::Transform;
 use nalgebra::{Matrix3, Vector3};
-use tandem_shared::robot::{LEG_COUNT, Leg};
+use tandem_shared::robot::{LEG_COUNT, Leg, LegJoint};
 
 /// Which point of each foot the operational coordinates follow.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -136,7 +136,8 @@ impl Quadruped {
         feet
     }
 
-    /// Poses in the world of the trunk and of every leg link (FL hip, thigh, calf, FR hip, …).
+    /// Poses in the world of the trunk and of every leg link (FL hip, thigh, calf, FR hip, …);
+    /// [`pose_slot`] says which entry is a model body's.
     pub fn body_poses(&self, config: &Configuration) -> [Transform; 1 + 3 * LEG_COUNT] {
         let base = Transform { rotation: config.rotation(), translation: config.position };
         let mut poses = [base; 13];
@@ -317,6 +318,22 @@ impl OperationalJacobian {
         out.fixed_rows_mut::<3>(3).copy_from(&base_moment);
         Ok(out)
     }
+}
+
+/// Where the model's body number `body` is in [`Quadruped::body_poses`]: 0 for the root (the
+/// trunk), 1 + 3 · leg + k for link k (hip, thigh, calf) of a leg, named as
+/// [`Quadruped::from_model`] requires; `None` for any other body.
+pub fn pose_slot(model: &crate::model::RobotModel, body: usize) -> Option<usize> {
+    let b = model.bodies.get(body)?;
+    if b.parent.is_none() {
+        return Some(0);
+    }
+    Leg::ALL.iter().find_map(|leg| {
+        LegJoint::ALL
+            .iter()
+            .position(|joint| b.name == format!("{}_{}", leg.prefix(), joint.suffix()))
+            .map(|k| 1 + 3 * leg.index() + k)
+    })
 }
 
 /// J̇ν of paper Eq. 4 for the calf-fixed points `in_calf`: the operational acceleration at zero
