@@ -17,7 +17,7 @@ use tandem_shared::command::VelocityCommand;
 
 /// The follower's shipped scenarios (locomotion, then the paper's experiments); each must pass
 /// on rapier.
-const FOLLOWER_CASES: [&str; 17] = [
+const FOLLOWER_CASES: [&str; 18] = [
     "trot-in-place",
     "walk-forward",
     "walk-lateral",
@@ -25,6 +25,7 @@ const FOLLOWER_CASES: [&str; 17] = [
     "walk-turn",
     "push-recovery",
     "paper-push-recovery",
+    "paper-push-recovery-strong",
     "paper-circular-force",
     "paper-push-pull",
     "paper-loaded-push",
@@ -108,6 +109,24 @@ fn without_the_admittance_the_response_criterion_fails() {
     let error = summary.metrics["admittance_response_error"].unwrap();
     assert!(error > 0.8, "{error}");
     assert!(!summary.passed && !summary.fell, "{:?}", summary.criteria);
+}
+
+/// paper-push-recovery-strong with the footstep reach of before (0.2 m): the first 30 N·s push
+/// throws the follower over, which the reach of 0.28 m prevents.
+#[test]
+fn the_strong_pushes_need_the_longer_reach() {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let mut scenario = Scenario::from_file(&cases.join("paper-push-recovery-strong.toml"))
+        .unwrap()
+        .into_scenario();
+    let mut config = toml::Table::new();
+    config.insert("footstep".into(), toml::toml! { reach_m = 0.2 }.into());
+    scenario.robots[0].controller = ControllerSpec::Follower { config };
+    let scenario = scenario.validate().unwrap();
+    let out = std::env::temp_dir().join(format!("tandem-short-reach-{}", std::process::id()));
+    let summary = runner::run(&scenario, &rapier(out.clone())).unwrap();
+    let _ = std::fs::remove_dir_all(out);
+    assert!(summary.fell && !summary.passed, "{:?}", summary.criteria);
 }
 
 /// The feet carry the walking robot's weight: their mean normal force sum, from every physics

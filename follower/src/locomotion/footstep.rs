@@ -63,7 +63,7 @@ pub struct FootstepParams {
 
 impl Default for FootstepParams {
     fn default() -> Self {
-        Self { k_cp: 1.0, reach_m: 0.2 }
+        Self { k_cp: 1.0, reach_m: 0.28 }
     }
 }
 
