@@ -4,34 +4,76 @@ use tandem_shared::robot::JOINT_NAMES;
 
 use crate::{Quadruped, Vector12};
 
+/// Why a list of numbers on the command line was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NumbersError {
+    /// Not as many items as wanted.
+    #[error("expected {expected} comma-separated numbers, got {got}")]
+    Count {
+        /// How many are wanted.
+        expected: usize,
+        /// How many were given.
+        got: usize,
+    },
+    /// An item is not a number.
+    #[error("item {item} ('{text}') is not a number")]
+    NotANumber {
+        /// The item's position, from 1.
+        item: usize,
+        /// What it says.
+        text: String,
+    },
+    /// An item is infinite or NaN.
+    #[error("item {item} is {text}: every value must be finite")]
+    NotFinite {
+        /// The item's position, from 1.
+        item: usize,
+        /// What it says.
+        text: String,
+    },
+}
+
 /// Parses exactly `N` comma-separated finite numbers, e.g. `0,0.9,-1.8`.
-pub fn parse_numbers<const N: usize>(text: &str) -> Result<[f64; N], String> {
+pub fn parse_numbers<const N: usize>(text: &str) -> Result<[f64; N], NumbersError> {
     let items: Vec<&str> = text.split(',').map(str::trim).collect();
     if items.len() != N {
-        return Err(format!("expected {N} comma-separated numbers, got {}", items.len()));
+        return Err(NumbersError::Count { expected: N, got: items.len() });
     }
     let mut out = [0.0; N];
     for (i, item) in items.iter().enumerate() {
-        let value: f64 =
-            item.parse().map_err(|_| format!("item {} ('{item}') is not a number", i + 1))?;
+        let (item_number, text) = (i + 1, item.to_string());
+        let value: f64 = item
+            .parse()
+            .map_err(|_| NumbersError::NotANumber { item: item_number, text: text.clone() })?;
         if !value.is_finite() {
-            return Err(format!("item {} is {item}: every value must be finite", i + 1));
+            return Err(NumbersError::NotFinite { item: item_number, text });
         }
         out[i] = value;
     }
     Ok(out)
 }
 
+/// A joint angle outside its range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{joint} = {value} rad is outside its range [{lower}, {upper}]")]
+pub struct JointLimitError {
+    /// The joint's name.
+    pub joint: &'static str,
+    /// The angle given [rad].
+    pub value: f64,
+    /// Its lower limit [rad].
+    pub lower: f64,
+    /// Its upper limit [rad].
+    pub upper: f64,
+}
+
 /// Checks joint angles against the model's position limits; the error names the joint.
-pub fn check_joint_limits(quad: &Quadruped, joints: &Vector12) -> Result<(), String> {
+pub fn check_joint_limits(quad: &Quadruped, joints: &Vector12) -> Result<(), JointLimitError> {
     match quad.limit_violation(joints) {
         None => Ok(()),
-        Some((i, q)) => {
+        Some((i, value)) => {
             let l = quad.limits[i];
-            Err(format!(
-                "{} = {q} rad is outside its range [{}, {}]",
-                JOINT_NAMES[i], l.lower, l.upper
-            ))
+            Err(JointLimitError { joint: JOINT_NAMES[i], value, lower: l.lower, upper: l.upper })
         }
     }
 }
@@ -43,10 +85,18 @@ mod tests {
     #[test]
     fn numbers_parse_and_bad_ones_are_named() {
         assert_eq!(parse_numbers::<3>(" 1, -2.5,3e-1 "), Ok([1.0, -2.5, 0.3]));
-        assert!(parse_numbers::<3>("1,2").unwrap_err().contains("expected 3"));
-        assert!(parse_numbers::<3>("1,x,3").unwrap_err().contains("item 2 ('x')"));
-        assert!(parse_numbers::<3>("1,2,NaN").unwrap_err().contains("finite"));
-        assert!(parse_numbers::<2>("inf,1").unwrap_err().contains("item 1"));
+        assert_eq!(
+            parse_numbers::<3>("1,2").unwrap_err(),
+            NumbersError::Count { expected: 3, got: 2 }
+        );
+        let not_a_number = parse_numbers::<3>("1,x,3").unwrap_err();
+        assert_eq!(not_a_number, NumbersError::NotANumber { item: 2, text: "x".into() });
+        assert!(not_a_number.to_string().contains("item 2 ('x')"));
+        assert!(parse_numbers::<3>("1,2,NaN").unwrap_err().to_string().contains("finite"));
+        assert_eq!(
+            parse_numbers::<2>("inf,1").unwrap_err(),
+            NumbersError::NotFinite { item: 1, text: "inf".into() }
+        );
     }
 
     #[test]
@@ -56,7 +106,8 @@ mod tests {
         assert!(check_joint_limits(&quad, &joints).is_ok());
         joints[5] = -0.5;
         let err = check_joint_limits(&quad, &joints).unwrap_err();
-        assert!(err.starts_with("FR_calf_joint = -0.5"), "{err}");
+        assert_eq!((err.joint, err.value), ("FR_calf_joint", -0.5));
+        assert!(err.to_string().starts_with("FR_calf_joint = -0.5"), "{err}");
     }
 }
 
