@@ -1,6 +1,7 @@
 //! `admittance_response_error`: how far a follower's true motion under a scripted force on its
 //! trunk is from the paper's admittance law (Section II-E, Eq. acc_admittance), integrated here
-//! on its own from that force.
+//! on its own from that force: written again from the equation rather than by calling the
+//! follower's `AdmittanceLaw` and `BasePlanner`, so that a fault there cannot score itself.
 //!
 //! The law, for a robot told to stand, is per axis of the yaw-only heading frame
 //! v̇ = K_f F − K_b v, within ±a_max and ±v_max, with K_f = a_max / (μ N) and K_b = a_max / v_max

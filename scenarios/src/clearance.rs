@@ -72,7 +72,6 @@ struct RobotShapes {
     clearance: f64,
     touching: bool,
     collisions: u32,
-    done: bool,
     base_distance: Option<f64>,
 }
 
@@ -81,6 +80,8 @@ pub struct Clearance {
     robots: Vec<RobotShapes>,
     boxes: Vec<(Isometry3<f64>, SharedShape, f64)>,
     person: Option<PersonShape>,
+    /// The vertical segment [`BASE_AXIS_M`] long, centred on its own origin.
+    base_axis: SharedShape,
 }
 
 /// The person: a capsule that follows the hand at a fixed horizontal offset.
@@ -135,7 +136,6 @@ impl Clearance {
                     clearance: f64::INFINITY,
                     touching: false,
                     collisions: 0,
-                    done: false,
                     base_distance: None,
                 }
             })
@@ -163,10 +163,15 @@ impl Clearance {
                 pose: None,
             })
         });
-        Self { robots, boxes, person }
+        let half = 0.5 * (BASE_AXIS_M.1 - BASE_AXIS_M.0);
+        let base_axis = SharedShape::segment(
+            rapier3d_f64::math::Vector::new(0.0, 0.0, -half),
+            rapier3d_f64::math::Vector::new(0.0, 0.0, half),
+        );
+        Self { robots, boxes, person, base_axis }
     }
 
-    /// Whether the world holds anything to keep clear of for robot `robot`.
+    /// Whether the world holds anything to keep clear of.
     fn has_obstacles(&self) -> bool {
         !self.boxes.is_empty() || self.person.is_some() || self.robots.len() > 1
     }
@@ -202,8 +207,7 @@ impl Clearance {
             self.robots[i].base_distance = self.seen_distance(i, &config.position);
         }
         for i in 0..self.robots.len() {
-            if fallen.get(i).copied().unwrap_or(false) || self.robots[i].done {
-                self.robots[i].done = true;
+            if fallen.get(i).copied().unwrap_or(false) {
                 continue;
             }
             let (nearest, nearest_body) = self.nearest(i);
@@ -225,20 +229,13 @@ impl Clearance {
         let bound = robot.clearance;
         let mut nearest = f64::INFINITY;
         let mut nearest_body = f64::INFINITY;
-        let mut others: Vec<(Isometry3<f64>, &SharedShape, f64)> = Vec::new();
-        others.extend(self.boxes.iter().map(|(pose, shape, r)| (*pose, shape, *r)));
-        if let Some(PersonShape { shape, pose: Some(pose), .. }) = &self.person {
-            others.push((*pose, shape, 0.5 * PERSON_HEIGHT_M));
-        }
-        for other in self.robots.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, r)| r) {
-            others.extend(other.placed.iter().map(|p| {
-                let piece = &other.pieces[p.piece];
-                (p.pose, &piece.shape, piece.radius)
-            }));
-        }
+        let person = self
+            .person
+            .as_ref()
+            .and_then(|p| p.pose.map(|pose| (pose, &p.shape, 0.5 * PERSON_HEIGHT_M)));
         for placed in &robot.placed {
             let piece = &robot.pieces[placed.piece];
-            for (pose, shape, radius) in &others {
+            for (pose, shape, radius) in self.seen_obstacles(i).chain(person) {
                 let lower = (placed.pose.translation.vector - pose.translation.vector).norm()
                     - piece.radius
                     - radius;
@@ -251,7 +248,7 @@ impl Clearance {
                 let d = query::distance(
                     &pose_to_glam(&placed.pose),
                     piece.shape.as_ref(),
-                    &pose_to_glam(pose),
+                    &pose_to_glam(&pose),
                     shape.as_ref(),
                 )
                 .map(|d| d.distance)
@@ -273,26 +270,31 @@ impl Clearance {
         self.robots.get(i).and_then(|r| r.base_distance)
     }
 
+    /// What robot `i`'s LiDAR can see after the last step: the boxes and the other robots'
+    /// pieces, each with its pose and the radius of a ball about its origin that holds it.
+    fn seen_obstacles(
+        &self,
+        i: usize,
+    ) -> impl Iterator<Item = (Isometry3<f64>, &SharedShape, f64)> + '_ {
+        let boxes = self.boxes.iter().map(|(pose, shape, r)| (*pose, shape, *r));
+        let robots =
+            self.robots.iter().enumerate().filter(move |(j, _)| *j != i).flat_map(|(_, r)| {
+                r.placed.iter().map(|p| {
+                    let piece = &r.pieces[p.piece];
+                    (p.pose, &piece.shape, piece.radius)
+                })
+            });
+        boxes.chain(robots)
+    }
+
     fn seen_distance(&self, i: usize, origin: &Vector3<f64>) -> Option<f64> {
         let half = 0.5 * (BASE_AXIS_M.1 - BASE_AXIS_M.0);
         let axis = Isometry3::translation(origin.x, origin.y, BASE_AXIS_M.0 + half);
-        let segment = SharedShape::segment(
-            rapier3d_f64::math::Vector::new(0.0, 0.0, -half),
-            rapier3d_f64::math::Vector::new(0.0, 0.0, half),
-        );
-        let boxes = self.boxes.iter().map(|(pose, shape, _)| (*pose, shape));
-        let robots = self
-            .robots
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| *j != i)
-            .flat_map(|(_, r)| r.placed.iter().map(|p| (p.pose, &r.pieces[p.piece].shape)));
-        boxes
-            .chain(robots)
-            .filter_map(|(pose, shape)| {
+        self.seen_obstacles(i)
+            .filter_map(|(pose, shape, _)| {
                 query::distance(
                     &pose_to_glam(&axis),
-                    segment.as_ref(),
+                    self.base_axis.as_ref(),
                     &pose_to_glam(&pose),
                     shape.as_ref(),
                 )

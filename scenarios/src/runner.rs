@@ -29,7 +29,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 use tandem_follower::Configuration;
 use tandem_follower::model::RobotModel;
-use tandem_follower::port::ControllerFailure;
+use tandem_follower::port::{ControllerFailure, Telemetry};
 use tandem_leader::script::CommandScript;
 use tandem_shared::command::JointCommand;
 use tandem_shared::msg::tandem_msgs::Scalars;
@@ -145,6 +145,8 @@ struct RobotRun {
     channels: RobotChannels,
     external_force: Vector3<f64>,
     external_torque: Vector3<f64>,
+    /// The controller's telemetry after the last physics step.
+    telemetry: Option<Telemetry>,
     /// The weight of what rides on the trunk beyond what the controller's model carries (an
     /// undeclared payload), along −z [N]: an external force the estimator should see.
     unmodelled_weight: Vector3<f64>,
@@ -445,6 +447,7 @@ impl RobotRun {
             scenario.sensors.lidar.as_ref().map(|l| {
                 (LidarSensor::new(site(&spec.model, "lidar"), l), Gate::new(l.rate_hz, dt))
             });
+        let payload_kg: f64 = spec.payloads.iter().map(|p| p.mass).sum();
         let commands = match team {
             Some(team) if drives.contains(&Some(i)) => {
                 Commands::Driven(team.vendor_commands(&spec.name)?)
@@ -465,19 +468,18 @@ impl RobotRun {
                 built.averaging_s,
             ),
             response: built.admittance.map(|law| {
-                let payloads: f64 = spec.payloads.iter().map(|p| p.mass).sum();
-                let weight = (spec.model.total_mass() + payloads) * world.gravity;
+                let weight = (spec.model.total_mass() + payload_kg) * world.gravity;
                 AdmittanceResponse::new(law, weight, scenario.tracking_after_s(), built.averaging_s)
             }),
             channels: log.robot(&spec.name, lidar.is_some())?,
             lidar,
             external_force: Vector3::zeros(),
             external_torque: Vector3::zeros(),
+            telemetry: None,
             unmodelled_weight: Vector3::new(
                 0.0,
                 0.0,
-                -(spec.payloads.iter().map(|p| p.mass).sum::<f64>() - built.declared_payload_kg)
-                    * world.gravity,
+                -(payload_kg - built.declared_payload_kg) * world.gravity,
             ),
             trunk: TrunkStats::default(),
             obstacle_error: Stats::default(),
@@ -538,9 +540,10 @@ impl RobotRun {
         if let Some(response) = &mut self.response {
             response.sample(t, &self.external_force, yaw, &velocity);
         }
-        if let Some(telemetry) = self.controller.telemetry() {
+        self.telemetry = self.controller.telemetry();
+        if let Some(telemetry) = &self.telemetry {
             let load = self.external_force + self.unmodelled_weight;
-            self.tracking.observe(t, &telemetry, &load, c.position.z);
+            self.tracking.observe(t, telemetry, &load, c.position.z);
         }
         fell
     }
@@ -553,7 +556,7 @@ impl RobotRun {
         {
             self.base_distance.add(truth);
         }
-        if let (Some(telemetry), Some(truth)) = (self.controller.telemetry(), truth)
+        if let (Some(telemetry), Some(truth)) = (&self.telemetry, truth)
             && telemetry.obstacle_distance_m.is_finite()
             && self.fell_at.is_none()
         {
@@ -561,8 +564,8 @@ impl RobotRun {
         }
     }
 
-    /// A truth sample at `t`, at the log's truth rate: recorded, and plotted with the
-    /// controller's own view.
+    /// A truth sample at `t`, at the log's truth rate (after [`RobotRun::measure`]): recorded,
+    /// and plotted with the controller's own view.
     fn record(
         &mut self,
         log: &mut Recording,
@@ -573,9 +576,9 @@ impl RobotRun {
         let truth =
             Truth { state, contacts, force: self.external_force, torque: self.external_torque };
         log.truth(&self.channels, t, &truth)?;
-        if let Some(telemetry) = self.controller.telemetry() {
-            log.estimate(&self.channels, t, &telemetry)?;
-            self.plot.estimate(t, &telemetry);
+        if let Some(telemetry) = &self.telemetry {
+            log.estimate(&self.channels, t, telemetry)?;
+            self.plot.estimate(t, telemetry);
         }
         let c = &state.config;
         let command = self.commands.input(t).command;

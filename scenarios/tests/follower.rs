@@ -13,6 +13,7 @@ use tandem_follower::port::LeaderInput;
 use tandem_scenarios::closed_loop::ClosedLoop;
 use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::{ControllerSpec, Scenario};
+use tandem_scenarios::summary::Summary;
 use tandem_shared::command::VelocityCommand;
 
 /// The follower's shipped scenarios (locomotion, then the paper's experiments); each must pass
@@ -70,21 +71,28 @@ fn the_follower_scenarios_pass_on_rapier() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// The trot-in-place world with a follower of `config`.
+/// A shipped case on rapier, its first robot a follower whose configuration has `keys` in its
+/// table `table` (and the defaults elsewhere).
+fn run_configured(case: &str, table: &str, keys: toml::Table) -> Summary {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let mut scenario =
+        Scenario::from_file(&cases.join(format!("{case}.toml"))).unwrap().into_scenario();
+    let mut config = toml::Table::new();
+    config.insert(table.into(), keys.into());
+    scenario.robots[0].controller = ControllerSpec::Follower { config };
+    let scenario = scenario.validate().unwrap();
+    let out = std::env::temp_dir().join(format!("tandem-configured-{case}-{}", std::process::id()));
+    let summary = runner::run(&scenario, &rapier(out.clone())).unwrap();
+    let _ = std::fs::remove_dir_all(out);
+    summary
+}
+
 /// overload-stop with the stop's delay beyond the run: the follower walks off with the fallen
 /// leader's lean, which the stop prevents (the scenario's drift criterion can fail).
 #[test]
 fn without_the_controlled_stop_the_follower_walks_off_with_the_fallen_leader() {
-    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
-    let mut scenario =
-        Scenario::from_file(&cases.join("overload-stop.toml")).unwrap().into_scenario();
-    let mut config = toml::Table::new();
-    config.insert("admittance".into(), toml::toml! { overload_after_s = 100.0 }.into());
-    scenario.robots[0].controller = ControllerSpec::Follower { config };
-    let scenario = scenario.validate().unwrap();
-    let out = std::env::temp_dir().join(format!("tandem-no-stop-{}", std::process::id()));
-    let summary = runner::run(&scenario, &rapier(out.clone())).unwrap();
-    let _ = std::fs::remove_dir_all(out);
+    let summary =
+        run_configured("overload-stop", "admittance", toml::toml! { overload_after_s = 100.0 });
     let value = |name: &str| summary.metrics[name].unwrap();
     assert_eq!(value("controlled_stops"), 0.0);
     assert!(value("base_drift_m") >= 1.3, "{:?}", summary.criteria);
@@ -96,16 +104,7 @@ fn without_the_controlled_stop_the_follower_walks_off_with_the_fallen_leader() {
 /// 1: the law's motion is missing).
 #[test]
 fn without_the_admittance_the_response_criterion_fails() {
-    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
-    let mut scenario =
-        Scenario::from_file(&cases.join("admittance-steps.toml")).unwrap().into_scenario();
-    let mut config = toml::Table::new();
-    config.insert("admittance".into(), toml::toml! { enabled = false }.into());
-    scenario.robots[0].controller = ControllerSpec::Follower { config };
-    let scenario = scenario.validate().unwrap();
-    let out = std::env::temp_dir().join(format!("tandem-no-admittance-{}", std::process::id()));
-    let summary = runner::run(&scenario, &rapier(out.clone())).unwrap();
-    let _ = std::fs::remove_dir_all(out);
+    let summary = run_configured("admittance-steps", "admittance", toml::toml! { enabled = false });
     let error = summary.metrics["admittance_response_error"].unwrap();
     assert!(error > 0.8, "{error}");
     assert!(!summary.passed && !summary.fell, "{:?}", summary.criteria);
@@ -115,17 +114,8 @@ fn without_the_admittance_the_response_criterion_fails() {
 /// throws the follower over, which the reach of 0.28 m prevents.
 #[test]
 fn the_strong_pushes_need_the_longer_reach() {
-    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
-    let mut scenario = Scenario::from_file(&cases.join("paper-push-recovery-strong.toml"))
-        .unwrap()
-        .into_scenario();
-    let mut config = toml::Table::new();
-    config.insert("footstep".into(), toml::toml! { reach_m = 0.2 }.into());
-    scenario.robots[0].controller = ControllerSpec::Follower { config };
-    let scenario = scenario.validate().unwrap();
-    let out = std::env::temp_dir().join(format!("tandem-short-reach-{}", std::process::id()));
-    let summary = runner::run(&scenario, &rapier(out.clone())).unwrap();
-    let _ = std::fs::remove_dir_all(out);
+    let summary =
+        run_configured("paper-push-recovery-strong", "footstep", toml::toml! { reach_m = 0.2 });
     assert!(summary.fell && !summary.passed, "{:?}", summary.criteria);
 }
 
@@ -143,6 +133,7 @@ fn the_walking_robots_feet_carry_its_weight() {
     assert!((feet - weight).abs() < 0.01 * weight, "{feet} N against m g = {weight} N");
 }
 
+/// The trot-in-place world with a follower of `config`.
 fn closed_loop(config: FollowerConfig) -> ClosedLoop {
     let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
     let scenario = Scenario::from_file(&cases.join("trot-in-place.toml")).unwrap();
