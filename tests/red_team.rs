@@ -457,6 +457,7 @@ fn walk_forward_passes_under_every_attack_at_once() {
         base_port: free_port_pair(),
         wait: false,
         tls: true,
+        go2_dds: None,
     };
     let out = temp_dir("walk");
     let done = Arc::new(std::sync::atomic::AtomicBool::new(false));

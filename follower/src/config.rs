@@ -25,6 +25,7 @@ use crate::locomotion::reactive_qp::QpParams;
 use crate::locomotion::swing::SwingParams;
 use crate::locomotion::taps::TapsParams;
 use crate::model::PayloadParams;
+use crate::process::go2::Go2Params;
 use crate::process::runtime::LinkParams;
 use serde::{Deserialize, Serialize};
 
@@ -179,6 +180,8 @@ pub struct FollowerConfig {
     pub cbf: CbfParams,
     /// The leader link and telemetry.
     pub link: LinkParams,
+    /// The real Go2's adapter.
+    pub go2: Go2Params,
 }
 
 impl FollowerConfig {
@@ -253,7 +256,8 @@ impl FollowerConfig {
         self.taps.validate(self.gait.period_s, self.control.body_height_m)?;
         self.payload.validate()?;
         self.cbf.validate()?;
-        self.link.validate(rate_hz)
+        self.link.validate(rate_hz)?;
+        self.go2.validate()
     }
 }
 

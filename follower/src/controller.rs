@@ -218,7 +218,11 @@ impl Follower {
         Ok(Self {
             dt: 1.0 / config.control.rate_hz,
             estimation: BaseEstimation::new(&config, site("imu"))?,
-            compliance: Compliance::new(&config, model, site("lidar"))?,
+            compliance: Compliance::new(
+                &config,
+                model,
+                config.cbf.lidar_mount().unwrap_or_else(|| site("lidar")),
+            )?,
             report: TickReport::new(*gait.taps()),
             gait,
             mpc: crate::mpc_worker::runner(settings.clone(), &config.mpc)?,

@@ -47,6 +47,12 @@ pub struct Sensors {
     pub joints: JointReadings,
     /// The IMU.
     pub imu: ImuReading,
+    /// The foot force sensors, FL, FR, RL, RR: a Go2's report uncalibrated counts, simulated
+    /// ones nothing (0); the controller judges contact from the joints, not from these.
+    pub foot_force: [f64; 4],
+    /// Each motor's temperature [°C] (0 where the robot does not report it), watched by the
+    /// hardware adapter.
+    pub motor_temperature_c: [f64; 12],
 }
 
 impl Sensors {
@@ -178,6 +184,11 @@ pub trait Controller {
     /// The controller's own state after its last tick (none by default).
     fn telemetry(&self) -> Option<Telemetry> {
         None
+    }
+    /// Whether the controller has taken the robot over: a Go2's follower first releases the
+    /// vendor controller and stands the robot up (true by default).
+    fn ready(&self) -> bool {
+        true
     }
     /// Why the controller can no longer control (a controller in another process that stopped
     /// answering, say); `None` while it can.

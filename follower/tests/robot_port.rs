@@ -10,6 +10,7 @@ mod loopback;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tandem_follower::port::{ImuReading, JointReadings};
+use tandem_follower::process::robot::RobotPort;
 use tandem_follower::process::robot_port::{self, RobotClient};
 use tandem_shared::command::JointCommand;
 use tandem_shared::keys::Topic;
@@ -98,7 +99,7 @@ fn a_lost_answer_is_sent_again_when_the_robot_repeats_its_sensors() {
     };
     assert_eq!(received.header.stamp, Time::from_seconds(0.5));
     assert_eq!(robot_port::joint_command(&received), answer);
-    assert!(client.answers_repeated() >= 1);
+    assert!(client.stats().answers_repeated >= 1);
 
     // Older sensors are dropped; newer ones are new sensors for the controller.
     robot.send(0.4);
@@ -140,7 +141,7 @@ fn a_slow_control_thread_loses_no_sensors_to_repeats_or_a_full_queue() {
     settle();
     let newer = client.next(Duration::from_secs(1)).unwrap().expect("the new sensors");
     assert_eq!(newer.time_s, 1.002);
-    assert_eq!(client.answers_repeated(), 1);
+    assert_eq!(client.stats().answers_repeated, 1);
 
     // A robot streaming faster than the thread takes them: what the full queue dropped is new
     // again when the robot sends it again.
@@ -190,7 +191,10 @@ fn sensors_off_the_robots_clock_are_refused_until_a_new_clock_is_clear() {
     }
     robot.send(10.004);
     assert_eq!(client.next(wait).unwrap().map(|s| micros(s.time_s)), Some(micros(10.004)));
-    assert_eq!(client.dropped_and_refused(), (0, u64::from(after)));
+    assert_eq!(
+        (client.stats().sensors_dropped, client.stats().sensors_refused),
+        (0, u64::from(after))
+    );
     // A restart: the new clock's sets, and after CLOCK_CHANGE_AFTER the port takes them.
     for i in 0..after {
         robot.send(0.002 * f64::from(i));
@@ -224,19 +228,19 @@ fn one_cloud_per_tick_the_newest_and_the_others_counted() {
         std::thread::sleep(Duration::from_millis(20));
         assert!(Instant::now() < deadline, "no cloud reached the follower");
     }
-    let before = client.clouds_dropped();
+    let before = client.stats().clouds_dropped;
     for i in 1..=20 {
         lidar.put(&cloud(i)).unwrap();
     }
     let deadline = Instant::now() + Duration::from_secs(5);
-    while client.clouds_dropped() < before + 19 {
-        assert!(Instant::now() < deadline, "dropped {}", client.clouds_dropped() - before);
+    while client.stats().clouds_dropped < before + 19 {
+        assert!(Instant::now() < deadline, "dropped {}", client.stats().clouds_dropped - before);
         std::thread::sleep(Duration::from_millis(10));
     }
     let newest = client.cloud().expect("the newest cloud");
     assert_eq!(newest.points, [[1.0, 0.0, 20.0]]);
     assert!(client.cloud().is_none(), "one cloud a tick");
-    assert_eq!(client.clouds_dropped(), before + 19);
+    assert_eq!(client.stats().clouds_dropped, before + 19);
 }
 
 /// A `tandem-follower run` process (as `program` with `args` before the follower's own, e.g. a

@@ -21,7 +21,9 @@
 //! printed and the runner waits (up to [`crate::remote::STARTUP_TIMEOUT`]) for someone to start
 //! them.
 
+use crate::controller::Controller;
 use crate::remote::{RemoteFollower, STARTUP_TIMEOUT, VendorCommands};
+use crate::twin::{Go2Twin, TwinError, TwinOptions};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
@@ -45,11 +47,13 @@ pub struct DistributedOptions {
     pub wait: bool,
     /// Mutual TLS with a team CA made for the run, instead of plain TCP on loopback.
     pub tls: bool,
+    /// Serve each follower as a Go2 over DDS (its twin, [`crate::twin`]) instead of over Zenoh.
+    pub go2_dds: Option<TwinOptions>,
 }
 
 impl Default for DistributedOptions {
     fn default() -> Self {
-        Self { team: "sim".into(), base_port: 7450, wait: false, tls: false }
+        Self { team: "sim".into(), base_port: 7450, wait: false, tls: false, go2_dds: None }
     }
 }
 
@@ -93,6 +97,9 @@ pub enum DistributedError {
         /// The operating system's error.
         source: std::io::Error,
     },
+    /// The Go2 twin.
+    #[error("the Go2 twin: {0}")]
+    Twin(#[from] TwinError),
     /// A file beside the outputs.
     #[error("cannot write {}: {source}", path.display())]
     Write {
@@ -184,6 +191,12 @@ pub fn process_args(
             ["--tls-dir", &follower_tls, "--leader", &leader, "--bridge", BRIDGE].map(String::from),
         );
     }
+    if let Some(twin) = &options.go2_dds {
+        let domain = twin_domain(twin, index).to_string();
+        follower_args.extend(
+            ["--robot", "go2", "--iface", &twin.interface, "--domain", &domain].map(String::from),
+        );
+    }
     let leader_args = follower.script.map(|_| {
         let duration = format!("{}", follower.duration_s + 1.0);
         let mut args = [
@@ -216,6 +229,25 @@ pub fn process_args(
         args
     });
     (follower_args, leader_args)
+}
+
+/// The watchdog a twin's follower runs with unless its scenario sets one: 50 ms instead of a
+/// real robot's 8 ms. A debug build on a machine shared with the simulator (and, in CI, other
+/// tests) misses 8 ms now and then, and the damping would drop the robot; a stopped twin is
+/// still caught at once.
+pub const TWIN_WATCHDOG_S: f64 = 0.05;
+
+fn twin_watchdog(config: &mut toml::Table) {
+    let go2 = config.entry("go2").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    if let toml::Value::Table(go2) = go2 {
+        go2.entry("watchdog_s").or_insert(toml::Value::Float(TWIN_WATCHDOG_S));
+    }
+}
+
+/// The DDS domain of follower `index`'s twin: each its own, so that their `rt/lowcmd` never
+/// meet.
+pub fn twin_domain(twin: &TwinOptions, index: usize) -> u16 {
+    twin.domain + u16::try_from(index).unwrap_or(u16::MAX)
 }
 
 /// Where a TLS run puts node `name`'s own folder: its certificate and key and the CA's
@@ -285,10 +317,11 @@ impl Team {
         })?;
         let mut team = Self { node, options: options.clone(), children: Vec::new() };
         for (i, follower) in followers.iter().enumerate() {
-            write(
-                out_dir.join(format!("{}.follower.toml", follower.name)),
-                &follower.config.to_string(),
-            )?;
+            let mut config = follower.config.clone();
+            if options.go2_dds.is_some() {
+                twin_watchdog(&mut config);
+            }
+            write(out_dir.join(format!("{}.follower.toml", follower.name)), &config.to_string())?;
             if let Some(script) = follower.script {
                 write(out_dir.join(format!("{}.leader.toml", follower.name)), &script.to_toml())?;
             }
@@ -393,9 +426,22 @@ impl Team {
         VendorCommands::new(&self.node, name)
     }
 
-    /// The robot `name` served to its process.
-    pub fn remote(&self, name: &str, rate_hz: f64) -> Result<RemoteFollower, TransportError> {
-        RemoteFollower::new(&self.node, name, rate_hz, Duration::from_secs(5))
+    /// The robot `name`, follower `index` of the run, served to its process: over Zenoh, or
+    /// as a Go2 twin over DDS.
+    pub fn remote(
+        &self,
+        name: &str,
+        index: usize,
+        rate_hz: f64,
+    ) -> Result<Box<dyn Controller>, DistributedError> {
+        Ok(match &self.options.go2_dds {
+            None => {
+                Box::new(RemoteFollower::new(&self.node, name, rate_hz, Duration::from_secs(5))?)
+            }
+            Some(twin) => {
+                Box::new(Go2Twin::new(&self.node, name, twin, twin_domain(twin, index), rate_hz)?)
+            }
+        })
     }
 
     /// Stops the processes (SIGTERM, then SIGKILL after 5 s) and says how each ended.

@@ -36,3 +36,4 @@ pub mod sim_robot;
 pub mod summary;
 pub mod team;
 pub mod tracking;
+pub mod twin;

@@ -7,6 +7,7 @@ use tandem_scenarios::catalog;
 use tandem_scenarios::distributed::DistributedOptions;
 use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::Scenario;
+use tandem_scenarios::twin::TwinOptions;
 
 #[derive(Parser)]
 #[command(name = "tandem-scenarios", version, about = "Simulated tandem carrying trials")]
@@ -51,6 +52,18 @@ enum Command {
         /// run in OUT/pki, each follower obeying only its own leader's certificate.
         #[arg(long, requires = "distributed")]
         tls: bool,
+        /// Serve each follower as a Go2 over DDS (a twin of the robot: its topics, types, QoS
+        /// and CRC, at its 500 Hz of wall time) to `tandem-follower run --robot go2`; implies
+        /// --distributed. The robots start lying, and each follower stands its robot up
+        /// before the scenario's clock starts.
+        #[arg(long)]
+        go2_dds: bool,
+        /// With --go2-dds: the network interface.
+        #[arg(long, default_value = "lo", requires = "go2_dds")]
+        iface: String,
+        /// With --go2-dds: the first follower's DDS domain (each further one takes the next).
+        #[arg(long, default_value_t = 1, requires = "go2_dds")]
+        domain: u16,
     },
     /// Check a scenario file without running it.
     Validate {
@@ -87,7 +100,19 @@ fn main() -> ExitCode {
         return fail(2, &e);
     }
     match Cli::parse().command {
-        Command::Run { file, out, backend, seed, distributed, wait, base_port, tls } => {
+        Command::Run {
+            file,
+            out,
+            backend,
+            seed,
+            distributed,
+            wait,
+            base_port,
+            tls,
+            go2_dds,
+            iface,
+            domain,
+        } => {
             let scenario = match Scenario::from_file(&file) {
                 Ok(s) => s,
                 Err(e) => return fail(2, &e),
@@ -96,10 +121,11 @@ fn main() -> ExitCode {
                 BackendArg::Rapier => Backend::Rapier,
                 BackendArg::Mujoco => Backend::Mujoco,
             };
-            let distributed = distributed.then(|| DistributedOptions {
+            let distributed = (distributed || go2_dds).then(|| DistributedOptions {
                 base_port,
                 wait,
                 tls,
+                go2_dds: go2_dds.then_some(TwinOptions { interface: iface, domain }),
                 ..DistributedOptions::default()
             });
             let options = RunOptions { backend, seed, out_dir: out, progress: true, distributed };

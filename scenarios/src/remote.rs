@@ -57,43 +57,19 @@ fn keep<M: Message + Send + 'static>(
     })
 }
 
-/// The runner's stand-in for a follower that runs in another process.
-pub struct RemoteFollower {
-    rate_hz: f64,
-    timeout: Duration,
-    joint_states: Publisher<JointState>,
-    imu: Publisher<Imu>,
-    lidar: Publisher<PointCloud2>,
-    clock: Publisher<Time>,
-    commands: Receiver<tandem_msgs::JointCommand>,
+/// A follower process's telemetry, as it last published it (estimated wrench, base twist, gait,
+/// status, CBF state), for the runner's metrics.
+pub struct FollowerTelemetry {
     latest: Arc<Mutex<Latest>>,
-    failure: Option<ControllerFailure>,
-    answered: bool,
     _subscriptions: Vec<Subscription>,
 }
 
-impl RemoteFollower {
-    /// Serves robot `name` on `node`, ticking at `rate_hz`; a follower silent for `timeout`
-    /// fails the run ([`STARTUP_TIMEOUT`] for its first answer, while its process starts).
-    pub fn new(
-        node: &Node,
-        name: &str,
-        rate_hz: f64,
-        timeout: Duration,
-    ) -> Result<Self, TransportError> {
-        let (sender, commands) = std::sync::mpsc::sync_channel(16);
-        let on_command = node.subscribe::<tandem_msgs::JointCommand, _>(
-            name,
-            Topic::JointCommand,
-            2048,
-            move |command| {
-                let _ = sender.try_send(command);
-            },
-        )?;
+impl FollowerTelemetry {
+    /// Subscribes to follower `name`'s telemetry on `node`.
+    pub fn new(node: &Node, name: &str) -> Result<Self, TransportError> {
         let latest =
             Arc::new(Mutex::new(Latest { telemetry: Telemetry::unknown(), received: false }));
         let subscriptions = vec![
-            on_command,
             keep(node, name, Topic::EstimatedWrench, &latest, |t, m: &WrenchStamped| {
                 let f = &m.wrench.force;
                 t.base_force = Vector3::new(f.x, f.y, f.z);
@@ -123,6 +99,48 @@ impl RemoteFollower {
                 t.obstacle_distance_m = if m.has_obstacle { m.distance_m } else { f64::INFINITY };
             })?,
         ];
+        Ok(Self { latest, _subscriptions: subscriptions })
+    }
+
+    /// The telemetry last received (`None` before any).
+    pub fn latest(&self) -> Option<Telemetry> {
+        self.latest.lock().ok().filter(|l| l.received).map(|l| l.telemetry)
+    }
+}
+
+/// The runner's stand-in for a follower that runs in another process.
+pub struct RemoteFollower {
+    rate_hz: f64,
+    timeout: Duration,
+    joint_states: Publisher<JointState>,
+    imu: Publisher<Imu>,
+    lidar: Publisher<PointCloud2>,
+    clock: Publisher<Time>,
+    commands: Receiver<tandem_msgs::JointCommand>,
+    telemetry: FollowerTelemetry,
+    failure: Option<ControllerFailure>,
+    answered: bool,
+    _subscription: Subscription,
+}
+
+impl RemoteFollower {
+    /// Serves robot `name` on `node`, ticking at `rate_hz`; a follower silent for `timeout`
+    /// fails the run ([`STARTUP_TIMEOUT`] for its first answer, while its process starts).
+    pub fn new(
+        node: &Node,
+        name: &str,
+        rate_hz: f64,
+        timeout: Duration,
+    ) -> Result<Self, TransportError> {
+        let (sender, commands) = std::sync::mpsc::sync_channel(16);
+        let on_command = node.subscribe::<tandem_msgs::JointCommand, _>(
+            name,
+            Topic::JointCommand,
+            2048,
+            move |command| {
+                let _ = sender.try_send(command);
+            },
+        )?;
         Ok(Self {
             rate_hz,
             timeout,
@@ -131,10 +149,10 @@ impl RemoteFollower {
             lidar: node.publisher(name, Topic::Lidar)?,
             clock: node.clock_publisher()?,
             commands,
-            latest,
+            telemetry: FollowerTelemetry::new(node, name)?,
             failure: None,
             answered: false,
-            _subscriptions: subscriptions,
+            _subscription: on_command,
         })
     }
 
@@ -200,7 +218,7 @@ impl Controller for RemoteFollower {
     }
 
     fn telemetry(&self) -> Option<Telemetry> {
-        self.latest.lock().ok().filter(|l| l.received).map(|l| l.telemetry)
+        self.telemetry.latest()
     }
 
     fn failure(&self) -> Option<ControllerFailure> {

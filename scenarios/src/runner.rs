@@ -107,6 +107,17 @@ pub enum RunError {
     /// A distributed run's link to a process could not be opened (exit 3).
     #[error("the team's link: {0}")]
     Transport(#[from] TransportError),
+    /// A follower did not take its robot over in time (exit 3).
+    #[error("{robot} was not engaged within {timeout_s} s (see its tandem-follower log)")]
+    NotEngaged {
+        /// The robot.
+        robot: String,
+        /// How long the runner waited [s].
+        timeout_s: f64,
+    },
+    /// The Go2 twin could not place its robots (exit 3).
+    #[error("--go2-dds: {0}")]
+    Twin(String),
     /// A plot could not be written (exit 3).
     #[error("cannot write a plot: {0}")]
     Plot(#[from] crate::plots::PlotError),
@@ -209,7 +220,10 @@ fn site(model: &RobotModel, name: &str) -> Isometry3<f64> {
 pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, RunError> {
     let wall = Instant::now();
     let seed = options.seed.unwrap_or(scenario.seed);
-    let world = scenario.world();
+    let twin = options.distributed.as_ref().is_some_and(|d| d.go2_dds.is_some());
+    // A Go2 is engaged lying down: the twin's followers start so, and stand up themselves.
+    let lying_world = twin.then(|| crate::twin::lying_world(scenario)).transpose()?;
+    let world = lying_world.as_ref().unwrap_or(scenario.world());
     let mut sim = build_simulator(options.backend, world)?;
     std::fs::create_dir_all(&options.out_dir)
         .map_err(|source| RunError::Output { path: options.out_dir.clone(), source })?;
@@ -249,6 +263,9 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         robots.push(robot);
     }
     let mut rod = RodRun::new(scenario, sim.as_ref(), &mut log)?;
+    if twin {
+        engage(&mut robots, sim.as_mut(), &mut rod, dt)?;
+    }
     let mut clearance = Clearance::new(world, rod.person_direction());
     let mut configs: Vec<Configuration> =
         (0..robots.len()).map(|i| sim.robot_state(i).config).collect();
@@ -348,7 +365,8 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         eprintln!();
     }
     let mcap_path = log.finish()?;
-    let sim_time = sim.time();
+    // The scenario's time: a twin's engaging, before it, is not part of the run.
+    let sim_time = step as f64 * dt;
     let wall_time = wall.elapsed().as_secs_f64();
     if let Some(team) = team {
         for outcome in team.stop() {
@@ -407,6 +425,44 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
     Ok(summary)
 }
 
+/// Runs the robots before the scenario's clock starts, until every controller has taken its
+/// robot over ([`Controller::ready`]): a twin's follower process releases the vendor
+/// controller and stands its robot up. Nothing is logged or measured; the clock stays at 0.
+fn engage(
+    robots: &mut [RobotRun],
+    sim: &mut dyn Simulator,
+    rod: &mut RodRun,
+    dt: f64,
+) -> Result<(), RunError> {
+    let deadline = Instant::now() + crate::remote::STARTUP_TIMEOUT;
+    let mut step = 0;
+    while !robots.iter().all(|r| r.controller.ready()) {
+        if Instant::now() > deadline {
+            let robot = robots.iter().find(|r| !r.controller.ready()).map(|r| r.name.clone());
+            return Err(RunError::NotEngaged {
+                robot: robot.unwrap_or_default(),
+                timeout_s: crate::remote::STARTUP_TIMEOUT.as_secs_f64(),
+            });
+        }
+        for (i, robot) in robots.iter_mut().enumerate() {
+            let state = sim.robot_state(i);
+            robot.port.sample_joints(&state);
+            if robot.control_gate.fires(step) {
+                robot.control(0.0)?;
+            }
+            robot.port.actuate(sim, &state, step, &robot.command);
+        }
+        rod.apply_hand(sim, 0.0, false);
+        sim.step()?;
+        step += 1;
+        for (i, robot) in robots.iter_mut().enumerate() {
+            robot.port.advance_imu(&sim.robot_state(i), dt);
+            robot.port.sample_imu();
+        }
+    }
+    Ok(())
+}
+
 impl RobotRun {
     /// Robot `i` of `scenario` at the simulator's initial state: its controller (in this
     /// process, or its follower process in `team`), port, command source and channels.
@@ -426,8 +482,12 @@ impl RobotRun {
             .map_err(|source| RunError::ControllerBuild { robot: spec.name.clone(), source })?;
         let controller = match (team, &scenario_robot.controller) {
             (Some(team), ControllerSpec::Follower { .. }) => {
-                Box::new(team.remote(&spec.name, built.controller.rate_hz())?)
-                    as Box<dyn Controller>
+                // Its index among the followers, the processes the team started.
+                let index = scenario.robots[..i]
+                    .iter()
+                    .filter(|r| matches!(r.controller, ControllerSpec::Follower { .. }))
+                    .count();
+                team.remote(&spec.name, index, built.controller.rate_hz())?
             }
             _ => built.controller,
         };

@@ -86,7 +86,7 @@ impl SimulatedRobot {
 
     /// The last readings, stamped `time_s`: what the controller is given.
     pub fn sensors(&self, time_s: f64) -> Sensors {
-        Sensors { time_s, joints: self.joints, imu: self.imu_reading }
+        Sensors { time_s, joints: self.joints, imu: self.imu_reading, ..Sensors::default() }
     }
 
     /// The motors at physics step `step`: the command in force (after the latency) turned

@@ -28,6 +28,7 @@ fn run_distributed(case: &str, team: &str) -> (Summary, PathBuf) {
         base_port: free_port_pair(),
         wait: false,
         tls: false,
+        go2_dds: None,
     };
     run_with(case, &options)
 }
@@ -154,6 +155,7 @@ fn killing_the_leader_stops_the_follower_and_a_killed_followers_recording_still_
         base_port: free_port_pair(),
         wait: true,
         tls: false,
+        go2_dds: None,
     };
     let out = out_dir(&distributed);
     let _ = std::fs::remove_dir_all(&out);

@@ -3,7 +3,7 @@
 //! Legs are in the paper's order FL, FR, RL, RR = 0, 1, 2, 3; within a leg the joints are hip
 //! (abduction, about x), thigh (about y) and calf (knee, about y). The joint names are the MuJoCo
 //! Menagerie's. The Go2 SDK's motor order (FR, FL, RR, RL) is not here on purpose: it exists only
-//! inside the hardware adapter.
+//! in [`crate::go2`], which the hardware adapter and its simulated twin use at their boundary.
 
 use std::fmt;
 

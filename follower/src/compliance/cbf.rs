@@ -73,7 +73,7 @@
 
 use crate::compliance::self_shape::SelfShape;
 use crate::config::{non_negative, positive};
-use nalgebra::{Isometry3, Point3, Vector2, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector2, Vector3};
 
 /// Horizontal offsets shorter than this have no direction [m].
 const MIN_DISTANCE_M: f64 = 1e-9;
@@ -157,6 +157,11 @@ pub struct CbfParams {
     pub rod_radius_m: f64,
     /// A cloud older than this is stale: its obstacle still stands [s].
     pub stale_after_s: f64,
+    /// The LiDAR's pose in B, `[x, y, z, roll, pitch, yaw]` (R = Rz·Ry·Rx), or `[]` for the
+    /// model's `lidar` site. A real Go2's mount must be calibrated: its URDF's is known not to
+    /// match the clouds [m, rad].
+    #[serde(default)]
+    pub lidar_mount: Vec<f64>,
 }
 
 impl Default for CbfParams {
@@ -171,6 +176,7 @@ impl Default for CbfParams {
             rod_m: Vec::new(),
             rod_radius_m: 0.08,
             stale_after_s: 0.5,
+            lidar_mount: Vec::new(),
         }
     }
 }
@@ -223,7 +229,25 @@ impl CbfParams {
             "[] or two finite points (mount, far end); the count given is",
             self.rod_m.len() as f64,
         )?;
+        check(
+            matches!(self.lidar_mount.len(), 0 | 6)
+                && self.lidar_mount.iter().all(|x| x.is_finite()),
+            "lidar_mount",
+            "[] or six finite numbers (x, y, z, roll, pitch, yaw); the count given is",
+            self.lidar_mount.len() as f64,
+        )?;
         check(positive(self.stale_after_s), "stale_after_s", "positive", self.stale_after_s)
+    }
+
+    /// The configured LiDAR mount in B, if one is given.
+    pub fn lidar_mount(&self) -> Option<Isometry3<f64>> {
+        match *self.lidar_mount.as_slice() {
+            [x, y, z, roll, pitch, yaw] => Some(Isometry3::from_parts(
+                Translation3::new(x, y, z),
+                UnitQuaternion::from_euler_angles(roll, pitch, yaw),
+            )),
+            _ => None,
+        }
     }
 
     /// The rod's segment in B, if one is configured.

@@ -148,6 +148,58 @@ pub struct RunArgs {
     /// Stop after this long on the robot's clock [s]; run until SIGINT otherwise.
     #[arg(long, value_name = "SECONDS")]
     pub duration_s: Option<f64>,
+    /// The robot to drive.
+    #[command(flatten)]
+    pub port: RobotArgs,
+}
+
+/// Which robot: a simulated one over Zenoh, or a Go2 over DDS.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RobotArgs {
+    /// `zenoh`: a robot served over Zenoh (the scenario runner's); `go2`: a Go2 over DDS on
+    /// --iface.
+    #[arg(long, value_enum, default_value_t = RobotKind::Zenoh)]
+    pub robot: RobotKind,
+    /// With --robot go2: the network interface wired to the robot (DDS uses only this one).
+    #[arg(long, value_name = "IFACE")]
+    pub iface: Option<String>,
+    /// With --robot go2: the DDS domain (0 on a real Go2; 1 for its simulated twin).
+    #[arg(long, default_value_t = 0)]
+    pub domain: u16,
+    /// With --robot go2: the robot hangs in a harness, so engaging skips the lying check.
+    #[arg(long)]
+    pub hung: bool,
+}
+
+/// The kinds of robot `tandem-follower run` drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RobotKind {
+    /// A robot served over Zenoh.
+    Zenoh,
+    /// A Unitree Go2 over DDS.
+    Go2,
+}
+
+impl RobotArgs {
+    /// The robot port these flags choose; the Go2 flags are refused without `--robot go2`.
+    pub fn choice(&self) -> anyhow::Result<crate::process::runtime::RobotChoice> {
+        use crate::process::go2::Go2Options;
+        use crate::process::runtime::RobotChoice;
+        match (self.robot, &self.iface) {
+            (RobotKind::Zenoh, None) if !self.hung && self.domain == 0 => Ok(RobotChoice::Zenoh),
+            (RobotKind::Zenoh, _) => {
+                anyhow::bail!("--iface, --domain and --hung are for --robot go2")
+            }
+            (RobotKind::Go2, None) => anyhow::bail!(
+                "--robot go2 needs --iface IFACE: the network interface wired to the robot"
+            ),
+            (RobotKind::Go2, Some(iface)) => Ok(RobotChoice::Go2(Go2Options {
+                interface: iface.clone(),
+                domain: self.domain,
+                hung: self.hung,
+            })),
+        }
+    }
 }
 
 impl RunArgs {
@@ -225,6 +277,7 @@ impl RunArgs {
             record: self.record.clone(),
             duration_s: self.duration_s,
             record_every: self.record_every,
+            port: self.port.choice()?,
         })
     }
 }

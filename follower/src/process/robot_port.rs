@@ -19,6 +19,7 @@
 //! the newest, and one replaced unseen is counted as dropped.
 
 use crate::port::{ImuReading, JointReadings, Sensors};
+use crate::process::robot::{Cloud, CloudSlot, PortStats, RobotPort};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
@@ -108,6 +109,7 @@ pub fn sensors(joints: &JointState, imu: &Imu) -> Result<Sensors, PortError> {
             angular_velocity: from_vector3(&imu.angular_velocity),
             specific_force: from_vector3(&imu.linear_acceleration),
         },
+        ..Sensors::default()
     })
 }
 
@@ -165,36 +167,6 @@ pub const DAMPING_WAIT: Duration = Duration::from_millis(10);
 /// How long [`RobotClient::damp`] goes on answering at most: long enough for a simulator on a
 /// loaded machine to send its next sensors, short enough that a stop stays prompt.
 pub const DAMPING_DEADLINE: Duration = Duration::from_millis(500);
-
-/// A LiDAR cloud in the LiDAR's frame and its time on the robot's clock.
-pub struct Cloud {
-    /// When taken [s].
-    pub time_s: f64,
-    /// The points [m].
-    pub points: Vec<[f32; 3]>,
-}
-
-/// The newest cloud, waiting for the control thread: one tick uses one cloud, the newest, so a
-/// newer one replaces it and the older is counted as dropped (a flood of clouds costs the tick
-/// nothing).
-#[derive(Default)]
-struct CloudSlot {
-    cloud: Mutex<Option<Cloud>>,
-    /// Read by the control thread without a lock.
-    dropped: AtomicU64,
-}
-
-impl CloudSlot {
-    fn put(&self, cloud: Cloud) {
-        let Ok(mut slot) = self.cloud.lock() else { return };
-        let replaced = slot.replace(cloud);
-        drop(slot);
-        // Freed outside the lock: the control thread's `try_lock` never waits for it.
-        if replaced.is_some() {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
-        }
-    }
-}
 
 /// What the port's subscriptions hand the control thread.
 #[expect(clippy::large_enum_variant, reason = "boxing would allocate for every sensor set")]
@@ -359,7 +331,7 @@ impl RobotClient {
     /// The next new sensor set, waiting at most `timeout`; `None` when none came. Sensors the
     /// robot sends again, because the answer to them was lost, are answered here with the
     /// same command again.
-    pub fn next(&mut self, timeout: Duration) -> Result<Option<Sensors>, TransportError> {
+    fn next_sensors(&mut self, timeout: Duration) -> Result<Option<Sensors>, TransportError> {
         let deadline = Instant::now() + timeout;
         loop {
             let wait = deadline.saturating_duration_since(Instant::now());
@@ -382,23 +354,6 @@ impl RobotClient {
         }
     }
 
-    /// The newest LiDAR cloud that has arrived since the last call, if any; never waits (a
-    /// cloud being delivered right now is taken at the next call).
-    pub fn cloud(&self) -> Option<Cloud> {
-        self.clouds.cloud.try_lock().ok().and_then(|mut slot| slot.take())
-    }
-
-    /// Clouds replaced by a newer one before the control thread took them.
-    pub fn clouds_dropped(&self) -> u64 {
-        self.clouds.dropped.load(Ordering::Relaxed)
-    }
-
-    /// Sends `command`, answering the sensors stamped `time_s`.
-    pub fn send(&mut self, time_s: f64, command: &JointCommand) -> Result<(), TransportError> {
-        self.set_command(time_s, command);
-        self.commands.put(&self.command_message)
-    }
-
     fn set_command(&mut self, time_s: f64, command: &JointCommand) {
         self.command_message.header.stamp = Time::from_seconds(time_s);
         self.command_message.position = command.position;
@@ -409,6 +364,32 @@ impl RobotClient {
         self.answered = true;
     }
 
+    fn send_reliably(&mut self, time_s: f64, command: &JointCommand) -> Result<(), TransportError> {
+        self.set_command(time_s, command);
+        self.last_commands.put(&self.command_message)
+    }
+}
+
+impl RobotPort for RobotClient {
+    type Error = TransportError;
+
+    fn next(&mut self, timeout: Duration) -> Result<Option<Sensors>, TransportError> {
+        self.next_sensors(timeout)
+    }
+
+    /// The newest LiDAR cloud that has arrived since the last call, if any; never waits (a
+    /// cloud being delivered right now is taken at the next call).
+    fn cloud(&mut self) -> Option<Cloud> {
+        self.clouds.take()
+    }
+
+    /// Sends `command`, answering the sensors stamped `time_s`. The robot over Zenoh (a
+    /// simulator) applies its own limits, as the physics does.
+    fn send(&mut self, time_s: f64, command: &JointCommand) -> Result<(), TransportError> {
+        self.set_command(time_s, command);
+        self.commands.put(&self.command_message)
+    }
+
     /// Leaves the robot in `damping`, the run's last command, whatever ended the run: sent
     /// reliably ([`Node::reliable_publisher`]) answering the last sensors (`time_s`), then as the
     /// answer to each new sensor set, until [`DAMPING_REPEATS`] new sets have been answered or
@@ -416,12 +397,12 @@ impl RobotClient {
     /// [`DAMPING_WAIT`]. A robot then ends in damping whether it applies any command (a Go2)
     /// or only the answer to its newest sensors (a simulator in lock-step, which has already
     /// had the answer to the last ones). Every put is tried; the first error is returned.
-    pub fn damp(&mut self, time_s: f64, damping: &JointCommand) -> Result<(), TransportError> {
+    fn damp(&mut self, time_s: f64, damping: &JointCommand) -> Result<(), TransportError> {
         let mut result = self.send_reliably(time_s, damping);
         let deadline = Instant::now() + DAMPING_DEADLINE;
         let mut answered = 0;
         while answered < DAMPING_REPEATS && Instant::now() < deadline {
-            let time_s = match self.next(DAMPING_WAIT) {
+            let time_s = match self.next_sensors(DAMPING_WAIT) {
                 Ok(Some(sensors)) => {
                     answered += 1;
                     sensors.time_s
@@ -434,21 +415,14 @@ impl RobotClient {
         result
     }
 
-    fn send_reliably(&mut self, time_s: f64, command: &JointCommand) -> Result<(), TransportError> {
-        self.set_command(time_s, command);
-        self.last_commands.put(&self.command_message)
-    }
-
-    /// Answers sent again because the robot repeated its sensors.
-    pub fn answers_repeated(&self) -> u64 {
-        self.answers_repeated
-    }
-
-    /// Sensor sets dropped because the control thread was behind, and sets refused: not
-    /// tandem's 12 joints, or stamped off the robot's clock ([`MAX_SENSOR_LEAP_S`]).
-    pub fn dropped_and_refused(&self) -> (u64, u64) {
+    fn stats(&self) -> PortStats {
         let counts = &self.counts;
-        (counts.dropped.load(Ordering::Relaxed), counts.refused.load(Ordering::Relaxed))
+        PortStats {
+            sensors_dropped: counts.dropped.load(Ordering::Relaxed),
+            sensors_refused: counts.refused.load(Ordering::Relaxed),
+            clouds_dropped: self.clouds.dropped(),
+            answers_repeated: self.answers_repeated,
+        }
     }
 }
 

@@ -34,6 +34,8 @@ use crate::config::FollowerConfig;
 use crate::controller::{Follower, FollowerError, TickReport};
 use crate::model::RobotModel;
 use crate::port::{Controller, LeaderInput, Sensors, Telemetry, TickCounters};
+use crate::process::go2::{Go2Options, Go2Robot};
+use crate::process::robot::RobotPort;
 use crate::process::robot_port::{
     MAX_SENSOR_LEAP_S, RobotClient, imu, joint_command_message, joint_state, vector3,
 };
@@ -101,6 +103,10 @@ pub enum RuntimeError {
     /// The recording.
     #[error(transparent)]
     Recorder(#[from] RecorderError),
+    /// The robot port: the robot cannot be reached or driven (a DDS error, a refused
+    /// engagement, the watchdog, a guard).
+    #[error("robot: {0}")]
+    Robot(Box<dyn std::error::Error + Send + Sync>),
     /// The telemetry thread could not start, or panicked.
     #[error("telemetry thread: {0}")]
     Telemetry(String),
@@ -119,6 +125,17 @@ pub struct RuntimeOptions {
     pub duration_s: Option<f64>,
     /// Record the sensors and joint command of every this-many-th tick (1: all; 0: none).
     pub record_every: u64,
+    /// The robot port: a robot over Zenoh, or a Go2 over DDS.
+    pub port: RobotChoice,
+}
+
+/// Which robot port `tandem-follower run` drives.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RobotChoice {
+    /// A robot over Zenoh (the scenario runner's simulated robots).
+    Zenoh,
+    /// A Go2 over DDS on its wired interface (the real robot, or its twin).
+    Go2(Go2Options),
 }
 
 /// What a run did, for the exit message.
@@ -546,7 +563,7 @@ pub fn run(
     options: &RuntimeOptions,
     shutdown: &AtomicBool,
 ) -> Result<RunReport, RuntimeError> {
-    let mut follower = Follower::new(config.clone(), model)?;
+    let follower = Follower::new(config.clone(), model)?;
     let node = Node::open(&options.transport)?;
     // Everything that can fail before the robot port exists: a failure later is damped.
     let recording = match &options.record {
@@ -563,43 +580,21 @@ pub fn run(
         .spawn(move || sink.run(&receiver, &tick_receiver))
         .map_err(|e| RuntimeError::Telemetry(e.to_string()))?;
     let leader = FollowerLink::new(&node, &options.robot, &config, link_recording)?;
-    let mut robot = RobotClient::new(&node, &options.robot)?;
-
-    let damping = JointCommand { kd: [config.control.fallback_damping; 12], ..JointCommand::OFF };
-    let mut report = RunReport::default();
-    // Whatever ends the loop (the flag, the duration, an error, a panic), the robot is left in
-    // damping: the last command it gets.
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        control_loop(
-            &config,
-            model,
-            &mut follower,
-            &mut robot,
-            &leader,
-            &node,
-            &queues,
-            options,
-            shutdown,
-            &mut report,
-        )
-    }));
-    let damped = robot.damp(report.time_s, &damping);
-    // The recording is finished before a panic goes on: it holds what led to it.
-    drop(queues);
-    let recorded = telemetry.join();
-    let outcome = match outcome {
-        Ok(outcome) => outcome,
-        Err(panic) => std::panic::resume_unwind(panic),
+    let parts = Parts { config: &config, model, leader: &leader, node: &node, options, shutdown };
+    let driven = match &options.port {
+        RobotChoice::Zenoh => RobotClient::new(&node, &options.robot)
+            .map_err(RuntimeError::Transport)
+            .and_then(|robot| drive(robot, follower, &parts, queues)),
+        RobotChoice::Go2(go2) => Go2Robot::open(go2, &config, model, shutdown)
+            .map_err(robot_error)
+            .and_then(|robot| drive(robot, follower, &parts, queues)),
     };
-    report.counters = report.counters.plus(&follower.report().counters);
+    // The telemetry thread ends when `drive` drops the queues; it has recorded everything.
+    let recorded = telemetry.join();
+    let mut report = driven?;
     report.link = leader.health().0;
     report.malformed = node.malformed();
-    report.answers_repeated = robot.answers_repeated();
     report.rejected = node.rejected_commands().count().unwrap_or(0);
-    report.clouds_dropped = robot.clouds_dropped();
-    report.sensors_refused = robot.dropped_and_refused().1;
-    outcome?;
-    damped?;
     match recorded {
         Ok(result) => result?,
         Err(_) => {
@@ -610,20 +605,61 @@ pub fn run(
     Ok(report)
 }
 
+fn robot_error(error: impl std::error::Error + Send + Sync + 'static) -> RuntimeError {
+    RuntimeError::Robot(Box::new(error))
+}
+
+/// What the control loop borrows from [`run`].
+struct Parts<'a> {
+    config: &'a FollowerConfig,
+    model: &'a RobotModel,
+    leader: &'a FollowerLink,
+    node: &'a Node,
+    options: &'a RuntimeOptions,
+    shutdown: &'a AtomicBool,
+}
+
+/// Drives `robot` until the flag or the duration, then leaves it damped, whatever ended the
+/// loop (the flag, the duration, an error, a panic in the tick); only then does an error or a
+/// panic go on. Dropping `queues` at the end lets the telemetry thread finish.
+fn drive<P: RobotPort>(
+    mut robot: P,
+    mut follower: Follower,
+    parts: &Parts<'_>,
+    queues: Queues,
+) -> Result<RunReport, RuntimeError> {
+    let config = parts.config;
+    let damping = JointCommand { kd: [config.control.fallback_damping; 12], ..JointCommand::OFF };
+    let mut report = RunReport::default();
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        control_loop(&mut follower, &mut robot, parts, &queues, &mut report)
+    }));
+    let damped = robot.damp(report.time_s, &damping);
+    // The recording is finished before a panic goes on: it holds what led to it.
+    drop(queues);
+    let outcome = match outcome {
+        Ok(outcome) => outcome,
+        Err(panic) => std::panic::resume_unwind(panic),
+    };
+    report.counters = report.counters.plus(&follower.report().counters);
+    let stats = robot.stats();
+    report.answers_repeated = stats.answers_repeated;
+    report.clouds_dropped = stats.clouds_dropped;
+    report.sensors_refused = stats.sensors_refused;
+    outcome?;
+    damped.map_err(robot_error)?;
+    Ok(report)
+}
+
 /// The control loop of [`run`]: one tick per new sensor set, until the flag or the duration.
-#[expect(clippy::too_many_arguments, reason = "the run's parts, borrowed for its one loop")]
-fn control_loop(
-    config: &FollowerConfig,
-    model: &RobotModel,
+fn control_loop<P: RobotPort>(
     follower: &mut Follower,
-    robot: &mut RobotClient,
-    leader: &FollowerLink,
-    node: &Node,
+    robot: &mut P,
+    parts: &Parts<'_>,
     queues: &Queues,
-    options: &RuntimeOptions,
-    shutdown: &AtomicBool,
     report: &mut RunReport,
 ) -> Result<(), RuntimeError> {
+    let Parts { config, model, leader, node, options, shutdown } = *parts;
     let period_s = 1.0 / config.control.rate_hz;
     let telemetry_every =
         (config.control.rate_hz / config.link.telemetry_hz).round().max(1.0) as u64;
@@ -633,7 +669,9 @@ fn control_loop(
     let mut start_s = None;
     let mut last_s: Option<f64> = None;
     while !shutdown.load(Ordering::Relaxed) {
-        let Some(sensors) = robot.next(Duration::from_millis(100))? else { continue };
+        let Some(sensors) = robot.next(Duration::from_millis(100)).map_err(robot_error)? else {
+            continue;
+        };
         let now = sensors.time_s;
         if last_s.is_some_and(|last| now < last || now - last > MAX_SENSOR_LEAP_S) {
             // The robot's clock changed (a restarted robot or simulator): the port has taken
@@ -661,7 +699,7 @@ fn control_loop(
         let began = Instant::now();
         follower.tick(&sensors, &input, &mut command);
         let took_s = began.elapsed().as_secs_f64();
-        robot.send(now, &command)?;
+        robot.send(now, &command).map_err(robot_error)?;
         if options.record.is_some()
             && options.record_every > 0
             && follower.report().counters.ticks.is_multiple_of(options.record_every)
@@ -703,8 +741,8 @@ fn control_loop(
                 tick_mean_s: tick_sum_s / ticks_in_window as f64,
                 tick_max_s,
                 robot_clock_resets: report.robot_clock_resets,
-                sensors_refused: robot.dropped_and_refused().1,
-                clouds_dropped: robot.clouds_dropped(),
+                sensors_refused: robot.stats().sensors_refused,
+                clouds_dropped: robot.stats().clouds_dropped,
             };
             if queues.snapshots.try_send(snapshot).is_err() {
                 report.telemetry_dropped += 1;

@@ -5,10 +5,12 @@
 //! One submodule per ROS package, one struct per `.msg` file, fields in the `.msg` file's order
 //! with its primitive types (`float64` → `f64`, `uint32` → `u32`, `T[N]` → `[T; N]`,
 //! `T[]` → `Vec<T>`). The standard types keep their ROS names; tandem's own types are in package
-//! `tandem_msgs` ([`tandem_msgs`]).
+//! `tandem_msgs` ([`tandem_msgs`]). The Unitree Go2's own packages, `unitree_go` (its low-level
+//! command and state, [`unitree_go`]) and `unitree_api` (its RPC, [`unitree_api`]), follow the
+//! Go2 SDK's IDL instead; what their fields mean is in [`crate::go2`].
 //!
 //! Every type implements [`Message`], which carries its ROS type name, its `.msg` definition and
-//! its CDR codec.
+//! its CDR codec. On DDS itself a type goes by a mangled name, [`dds_type_name`].
 
 pub mod builtin_interfaces;
 pub mod geometry_msgs;
@@ -16,6 +18,8 @@ pub mod nav_msgs;
 pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod tandem_msgs;
+pub mod unitree_api;
+pub mod unitree_go;
 
 use crate::cdr::{CdrError, CdrReader, CdrWriter};
 
@@ -64,6 +68,16 @@ pub trait Message: Sized {
     /// padding); use [`CdrReader::finish`] to reject them.
     fn from_cdr(bytes: &[u8]) -> Result<Self, CdrError> {
         Self::read(&mut CdrReader::new(bytes)?)
+    }
+}
+
+/// The DDS type name of ROS 2 type `ros_type`, by ROS 2's mangling, which the Go2 SDK's types
+/// follow too: `"pkg/msg/Type"` is `"pkg::msg::dds_::Type_"` (so [`unitree_go::LowCmd`] is
+/// `unitree_go::msg::dds_::LowCmd_` on the robot's DDS). A name without a `/` only gains the `_`.
+pub fn dds_type_name(ros_type: &str) -> String {
+    match ros_type.rsplit_once('/') {
+        Some((namespace, name)) => format!("{}::dds_::{name}_", namespace.replace('/', "::")),
+        None => format!("{ros_type}_"),
     }
 }
 
