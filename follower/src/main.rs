@@ -97,7 +97,7 @@ fn run(args: &RunArgs) -> ExitCode {
                  commands taken, {} stale, {} out of order, {} stamped ahead, {} heartbeats ({} missed, \
                  {} stamped ahead, {} leader sessions); {} rejected from other peers; {} malformed; \
                  {} LiDAR clouds ({} dropped); {} sensor sets refused; {} robot clock resets; {} \
-                 answers repeated to the robot",
+                 answers repeated to the robot; loop period p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
                 report.time_s,
                 report.counters.ticks,
                 report.counters.fallbacks,
@@ -118,7 +118,10 @@ fn run(args: &RunArgs) -> ExitCode {
                 report.clouds_dropped,
                 report.sensors_refused,
                 report.robot_clock_resets,
-                report.answers_repeated
+                report.answers_repeated,
+                report.periods.quantile(0.5).unwrap_or(f64::NAN) * 1e3,
+                report.periods.quantile(0.99).unwrap_or(f64::NAN) * 1e3,
+                report.periods.max_s() * 1e3,
             );
             ExitCode::SUCCESS
         }

@@ -164,6 +164,60 @@ pub struct RunReport {
     pub answers_repeated: u64,
     /// Robot time at the end [s].
     pub time_s: f64,
+    /// The wall time between one tick's start and the next's: the loop's period and its
+    /// jitter.
+    pub periods: PeriodHistogram,
+}
+
+/// Loop periods in 10 µs bins up to 50 ms (longer ones in the last bin): quantiles without
+/// keeping every sample, and nothing allocated per tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PeriodHistogram {
+    bins: [u32; PERIOD_BINS],
+    count: u64,
+    max_s: f64,
+}
+
+const PERIOD_BINS: usize = 5000;
+const PERIOD_BIN_S: f64 = 10e-6;
+
+impl Default for PeriodHistogram {
+    fn default() -> Self {
+        Self { bins: [0; PERIOD_BINS], count: 0, max_s: 0.0 }
+    }
+}
+
+impl PeriodHistogram {
+    /// Counts one period [s].
+    pub fn record(&mut self, period_s: f64) {
+        let bin = ((period_s / PERIOD_BIN_S) as usize).min(PERIOD_BINS - 1);
+        self.bins[bin] = self.bins[bin].saturating_add(1);
+        self.count += 1;
+        self.max_s = self.max_s.max(period_s);
+    }
+
+    /// Periods counted.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// The longest period [s].
+    pub fn max_s(&self) -> f64 {
+        self.max_s
+    }
+
+    /// The `q` quantile (0-1) [s], to the bin's upper edge; `None` before any period.
+    pub fn quantile(&self, q: f64) -> Option<f64> {
+        let rank = ((q.clamp(0.0, 1.0) * self.count as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (bin, &n) in self.bins.iter().enumerate() {
+            seen += u64::from(n);
+            if seen >= rank {
+                return Some((bin + 1) as f64 * PERIOD_BIN_S);
+            }
+        }
+        None
+    }
 }
 
 /// Largest heartbeat or command payload taken; anything longer is malformed.
@@ -668,6 +722,7 @@ fn control_loop<P: RobotPort>(
         (0.0, 0.0f64, 0u64, 0u64);
     let mut start_s = None;
     let mut last_s: Option<f64> = None;
+    let mut last_began: Option<Instant> = None;
     while !shutdown.load(Ordering::Relaxed) {
         let Some(sensors) = robot.next(Duration::from_millis(100)).map_err(robot_error)? else {
             continue;
@@ -697,6 +752,9 @@ fn control_loop<P: RobotPort>(
         let (input, alive) = leader.input(now);
         let fallbacks_before = follower.report().counters.fallbacks;
         let began = Instant::now();
+        if let Some(previous) = last_began.replace(began) {
+            report.periods.record((began - previous).as_secs_f64());
+        }
         follower.tick(&sensors, &input, &mut command);
         let took_s = began.elapsed().as_secs_f64();
         robot.send(now, &command).map_err(robot_error)?;
@@ -754,4 +812,27 @@ fn control_loop<P: RobotPort>(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PeriodHistogram;
+
+    #[test]
+    fn period_quantiles_come_from_the_bins() {
+        let mut periods = PeriodHistogram::default();
+        assert_eq!(periods.quantile(0.5), None);
+        for _ in 0..99 {
+            periods.record(0.002_005);
+        }
+        periods.record(0.020_5);
+        periods.record(1.0); // beyond the last bin: counted there, and its maximum kept
+        assert_eq!(periods.count(), 101);
+        let near = |a: Option<f64>, b: f64| (a.unwrap() - b).abs() < 1e-9;
+        assert!(near(periods.quantile(0.5), 0.002_01));
+        assert!(near(periods.quantile(0.98), 0.002_01));
+        assert!(near(periods.quantile(0.99), 0.020_51));
+        assert!(near(periods.quantile(1.0), 0.05));
+        assert_eq!(periods.max_s(), 1.0);
+    }
 }

@@ -170,3 +170,104 @@ pub fn low_cmd(
     out.sign();
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn standing() -> (JointCommand, JointReadings) {
+        let pose: [f64; 12] = std::array::from_fn(|j| [0.0, 0.9, -1.8][j % 3]);
+        let command = JointCommand {
+            position: pose,
+            kp: [30.0; 12],
+            kd: [1.0; 12],
+            effort: std::array::from_fn(|j| j as f64 * 0.1),
+            ..JointCommand::OFF
+        };
+        (command, JointReadings { position: pose, ..JointReadings::default() })
+    }
+
+    #[test]
+    fn a_command_lands_in_the_sdk_slots_signed() {
+        let limits = JointLimits::of(&RobotModel::go2());
+        let (command, joints) = standing();
+        let mut out = LowCmd::new();
+        low_cmd(&command, &joints, &limits, &mut out).unwrap();
+        assert!(out.crc_ok());
+        // FL hip is joint 0 and SDK slot 3; FR calf is joint 5 and slot 2.
+        assert_eq!(out.motor_cmd[3].tau, 0.0);
+        assert_eq!(out.motor_cmd[2].tau, 0.5);
+        assert_eq!(out.motor_cmd[2].q, -1.8);
+        assert!(out.motor_cmd.iter().take(12).all(|m| m.mode == MODE_SERVO && m.kp == 30.0));
+        // The unused slots keep the stop values.
+        assert_eq!(out.motor_cmd[12].q, go2::POS_STOP_F);
+    }
+
+    #[test]
+    fn a_value_that_is_not_finite_on_the_wire_is_refused_and_left_unsigned() {
+        let limits = JointLimits::of(&RobotModel::go2());
+        for bad in [f64::NAN, f64::INFINITY, 1e300] {
+            let (mut command, joints) = standing();
+            command.kd[7] = bad;
+            let mut out = LowCmd::new();
+            out.sign();
+            let error = low_cmd(&command, &joints, &limits, &mut out).unwrap_err();
+            assert_eq!(error, GuardError::NonFinite { joint: "RL_thigh_joint" });
+            assert!(!out.crc_ok(), "a refused command cannot pass the robot's CRC check");
+        }
+    }
+
+    #[test]
+    fn targets_stay_in_range_and_torques_at_the_limits() {
+        let model = RobotModel::go2();
+        let limits = JointLimits::of(&model);
+        let (mut command, joints) = standing();
+        command.position[2] = -3.5; // FL calf, below its −2.72 rad
+        command.effort[1] = 100.0; // FL thigh, beyond its 23.7 N·m
+        let mut out = LowCmd::new();
+        low_cmd(&command, &joints, &limits, &mut out).unwrap();
+        let (lower, _) = limits.range[2];
+        assert_eq!(out.motor_cmd[go2::sdk_slot(2)].q, lower as f32);
+        // The motor's torque at the measured state is the limit exactly.
+        let thigh = &out.motor_cmd[go2::sdk_slot(1)];
+        let torque = f64::from(thigh.tau) + f64::from(thigh.kp) * (f64::from(thigh.q) - 0.9);
+        assert!((torque - limits.torque[1]).abs() < 1e-4, "{torque}");
+    }
+
+    #[test]
+    fn readings_beyond_the_limits_are_named() {
+        let limits = JointLimits::of(&RobotModel::go2());
+        let (_, mut joints) = standing();
+        assert!(limits.check_readings(&joints, 0.1, 1.5).is_ok());
+        joints.velocity[11] = 15.7 * 1.6;
+        let error = limits.check_readings(&joints, 0.1, 1.5).unwrap_err();
+        assert!(matches!(error, GuardError::Velocity { joint: "RR_calf_joint", .. }), "{error}");
+        joints.velocity[11] = 0.0;
+        joints.position[0] = 1.2;
+        assert!(matches!(
+            limits.check_readings(&joints, 0.1, 1.5).unwrap_err(),
+            GuardError::JointLimit { joint: "FL_hip_joint", .. }
+        ));
+    }
+
+    #[test]
+    fn a_low_state_reads_in_tandems_joint_order() {
+        let mut state = LowState::default();
+        for slot in 0..12 {
+            state.motor_state[slot].q = slot as f32;
+            state.motor_state[slot].temperature = 40 + slot as u8;
+        }
+        state.imu_state.quaternion = [1.0, 0.0, 0.0, 0.0];
+        state.foot_force = [10, 11, 12, 13];
+        let sensors = sensors(&state, 1.5);
+        // FL hip is slot 3, FR hip slot 0, RL hip slot 9, RR calf slot 8.
+        assert_eq!(sensors.joints.position[0], 3.0);
+        assert_eq!(sensors.joints.position[3], 0.0);
+        assert_eq!(sensors.joints.position[6], 9.0);
+        assert_eq!(sensors.joints.position[11], 8.0);
+        assert_eq!(sensors.motor_temperature_c[11], 48.0);
+        // FL's foot is the SDK's second leg.
+        assert_eq!(sensors.foot_force, [11.0, 10.0, 13.0, 12.0]);
+        assert_eq!(sensors.time_s, 1.5);
+    }
+}
