@@ -19,8 +19,24 @@ struct Cli {
 enum Command {
     /// Print the model's kinematics and dynamics at one state as JSON.
     Model(ModelArgs),
-    /// Run the compliant controller: the robot over Zenoh, commands from the paired leader.
+    /// Run the compliant controller: the robot over Zenoh (simulated) or a Go2 over DDS
+    /// (`--robot go2 --iface IFACE`), commands from the paired leader.
     Run(RunArgs),
+    /// Give a lying Go2 back to its vendor controller (the motion switcher's `normal` mode).
+    Go2Vendor(Go2VendorArgs),
+}
+
+#[derive(Args)]
+struct Go2VendorArgs {
+    /// The network interface wired to the robot.
+    #[arg(long, value_name = "IFACE")]
+    iface: String,
+    /// The DDS domain (0 on a real Go2).
+    #[arg(long, default_value_t = 0)]
+    domain: u16,
+    /// The robot hangs in a harness: skip the lying check.
+    #[arg(long)]
+    hung: bool,
 }
 
 #[derive(Args)]
@@ -62,6 +78,7 @@ fn main() -> ExitCode {
             }
         },
         Command::Run(args) => run(&args),
+        Command::Go2Vendor(args) => go2_vendor(&args),
     }
 }
 
@@ -127,6 +144,23 @@ fn run(args: &RunArgs) -> ExitCode {
         }
         Err(err) => {
             eprintln!("error: {err:#}");
+            ExitCode::from(3)
+        }
+    }
+}
+
+/// Exit 0 with the vendor controller back, 3 when the robot refused or did not answer.
+fn go2_vendor(args: &Go2VendorArgs) -> ExitCode {
+    use tandem_follower::process::go2::{Go2Options, Go2Params, restore_vendor_controller};
+    let options =
+        Go2Options { interface: args.iface.clone(), domain: args.domain, hung: args.hung };
+    match restore_vendor_controller(&options, &Go2Params::default()) {
+        Ok(()) => {
+            eprintln!("tandem-follower: the vendor controller has the robot again");
+            ExitCode::SUCCESS
+        }
+        Err(err) => {
+            eprintln!("error: {err}");
             ExitCode::from(3)
         }
     }

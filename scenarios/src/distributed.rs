@@ -23,7 +23,8 @@
 
 use crate::controller::Controller;
 use crate::remote::{RemoteFollower, STARTUP_TIMEOUT, VendorCommands};
-use crate::twin::{Go2Twin, TwinError, TwinOptions};
+use crate::runner::Commands;
+use crate::twin::{Go2Twin, LEADER_DOMAIN_OFFSET, SportTwin, TwinError, TwinOptions};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
@@ -218,8 +219,16 @@ pub fn process_args(
         ]
         .map(String::from)
         .to_vec();
-        if let Some(robot) = follower.drive {
-            args.extend(["--drive".into(), robot.into()]);
+        match (follower.drive, &options.go2_dds) {
+            (Some(_), Some(twin)) => {
+                let domain = leader_domain(twin, index).to_string();
+                args.extend(
+                    ["--go2", "--iface", &twin.interface, "--go2-domain", &domain]
+                        .map(String::from),
+                );
+            }
+            (Some(robot), None) => args.extend(["--drive".into(), robot.into()]),
+            (None, _) => {}
         }
         if options.tls {
             args.extend(
@@ -248,6 +257,11 @@ fn twin_watchdog(config: &mut toml::Table) {
 /// meet.
 pub fn twin_domain(twin: &TwinOptions, index: usize) -> u16 {
     twin.domain + u16::try_from(index).unwrap_or(u16::MAX)
+}
+
+/// The DDS domain of the leader robot that follower `index` is paired with, in a twin run.
+pub fn leader_domain(twin: &TwinOptions, index: usize) -> u16 {
+    twin_domain(twin, index) + LEADER_DOMAIN_OFFSET
 }
 
 /// Where a TLS run puts node `name`'s own folder: its certificate and key and the CA's
@@ -421,9 +435,20 @@ impl Team {
         Ok(())
     }
 
-    /// The commands of the vendor-controlled robot `name`, from the leader that drives it.
-    pub fn vendor_commands(&self, name: &str) -> Result<VendorCommands, TransportError> {
-        VendorCommands::new(&self.node, name)
+    /// The commands of the vendor-controlled robot `name`, from the leader that drives it:
+    /// over Zenoh, or (a twin run) as a Go2 in sport mode in the domain of the follower
+    /// `index` that it leads ([`leader_domain`]).
+    pub(crate) fn vendor_robot(
+        &self,
+        name: &str,
+        index: usize,
+    ) -> Result<Commands, DistributedError> {
+        Ok(match &self.options.go2_dds {
+            None => Commands::Driven(VendorCommands::new(&self.node, name)?),
+            Some(twin) => {
+                Commands::Sport(Box::new(SportTwin::new(twin, leader_domain(twin, index))?))
+            }
+        })
     }
 
     /// The robot `name`, follower `index` of the run, served to its process: over Zenoh, or

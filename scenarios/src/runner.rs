@@ -24,6 +24,7 @@ use crate::sim_robot::SimulatedRobot;
 use crate::summary::{CriterionResult, Summary, TrunkStats, Versions, fnv1a};
 use crate::team::{TeamSample, TeamTracking};
 use crate::tracking::{Tracking, TruthSample};
+use crate::twin::SportTwin;
 use nalgebra::{Isometry3, Point3, Rotation2, Translation3, Vector2, Vector3};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -171,13 +172,15 @@ struct RobotRun {
 }
 
 /// Where a robot's velocity commands come from.
-enum Commands {
+pub(crate) enum Commands {
     /// None: it stands.
     None,
     /// Its scenario's script, in the simulator.
     Script(CommandScript),
     /// The leader process that drives it (a distributed run's leader robot).
     Driven(VendorCommands),
+    /// The leader process that drives it as a Go2 in sport mode (a twin run's leader robot).
+    Sport(Box<SportTwin>),
 }
 
 impl Commands {
@@ -187,6 +190,7 @@ impl Commands {
             Commands::None => LeaderInput::NONE,
             Commands::Script(script) => LeaderInput::fresh(script.command_at(t)),
             Commands::Driven(link) => link.input(t),
+            Commands::Sport(twin) => twin.input(),
         }
     }
 }
@@ -291,7 +295,7 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
                 log.joints(&robot.channels, t, readings)?;
             }
             if robot.control_gate.fires(step) {
-                robot.control(t)?;
+                robot.control(t, &state)?;
                 log.command(&robot.channels, t, &robot.command)?;
             }
             robot.port.actuate(sim.as_mut(), &state, step, &robot.command);
@@ -448,7 +452,7 @@ fn engage(
             let state = sim.robot_state(i);
             robot.port.sample_joints(&state);
             if robot.control_gate.fires(step) {
-                robot.control(0.0)?;
+                robot.control(0.0, &state)?;
             }
             robot.port.actuate(sim, &state, step, &robot.command);
         }
@@ -510,7 +514,13 @@ impl RobotRun {
         let payload_kg: f64 = spec.payloads.iter().map(|p| p.mass).sum();
         let commands = match team {
             Some(team) if drives.contains(&Some(i)) => {
-                Commands::Driven(team.vendor_commands(&spec.name)?)
+                // The follower that drives it, by its index among the followers.
+                let driver = drives.iter().position(|d| *d == Some(i)).unwrap_or_default();
+                let index = scenario.robots[..driver]
+                    .iter()
+                    .filter(|r| matches!(r.controller, ControllerSpec::Follower { .. }))
+                    .count();
+                team.vendor_robot(&spec.name, index)?
             }
             _ => scenario.script(i).cloned().map_or(Commands::None, Commands::Script),
         };
@@ -551,7 +561,12 @@ impl RobotRun {
 
     /// One controller tick at `t` on the port's sensors and the leader's command; a controller
     /// that can no longer control, or answers with a non-finite command, ends the run.
-    fn control(&mut self, t: f64) -> Result<(), RunError> {
+    fn control(&mut self, t: f64, state: &RobotState) -> Result<(), RunError> {
+        if let Commands::Sport(twin) = &mut self.commands {
+            twin.publish(t, state).map_err(|e| {
+                RunError::Team(crate::distributed::DistributedError::Twin(e.into()))
+            })?;
+        }
         let sensors = self.port.sensors(t);
         let leader = self.commands.input(t);
         self.controller.tick(&sensors, &leader, &mut self.command);

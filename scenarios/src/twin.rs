@@ -18,7 +18,7 @@ use crate::controller::{Controller, LeaderInput, Sensors};
 use crate::remote::FollowerTelemetry;
 use crate::runner::RunError;
 use crate::scenario::{ControllerSpec, ValidScenario};
-use crate::sim::WorldSpec;
+use crate::sim::{RobotState, WorldSpec};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -26,14 +26,14 @@ use std::time::{Duration, Instant};
 use tandem_follower::config::FollowerConfig;
 use tandem_follower::port::{ControllerFailure, Telemetry};
 use tandem_follower::{Quadruped, Vector12};
-use tandem_shared::command::JointCommand;
+use tandem_shared::command::{JointCommand, VelocityCommand};
 use tandem_shared::dds::{DdsConfig, DdsError, Participant, Reader, Writer};
 use tandem_shared::go2::{self, MODE_PASSIVE, POS_STOP_F, VEL_STOP_F};
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::sensor_msgs::PointCloud2;
 use tandem_shared::msg::std_msgs::Header;
 use tandem_shared::msg::unitree_api::{Request, Response, ResponseHeader, ResponseStatus};
-use tandem_shared::msg::unitree_go::{LowCmd, LowState};
+use tandem_shared::msg::unitree_go::{LowCmd, LowState, SportModeState, TimeSpec};
 use tandem_shared::transport::{Node, Publisher, TransportError};
 
 /// How long the follower may leave the twin without a command once it has sent one, before
@@ -394,3 +394,129 @@ pub fn lying_world(scenario: &ValidScenario) -> Result<WorldSpec, RunError> {
 
 /// The Go2's foot sphere radius [m].
 const FOOT_RADIUS_M: f64 = 0.022;
+
+/// How far a leader robot's twin domain is from its follower's: the two robots of a pair
+/// never share `rt/…` topics.
+pub const LEADER_DOMAIN_OFFSET: u16 = 100;
+
+/// A vendor-controlled leader robot served as a Go2 in sport mode: its sport service takes
+/// Move and StopMove requests (answering those that want an answer), its motion switcher
+/// answers as the robot's does, and its `rt/sportmodestate` is published from the simulator's
+/// truth each control tick. The runner's vendor controller walks the robot at the velocity
+/// of the last Move.
+pub struct SportTwin {
+    latest: Arc<Mutex<Option<(Instant, VelocityCommand)>>>,
+    states: Writer<SportModeState>,
+    state: SportModeState,
+    _switcher: MotionSwitcher,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    // Last: the writer above must go before its participant.
+    _participant: Participant,
+}
+
+impl SportTwin {
+    /// Serves the leader robot on `options`' interface in `domain`.
+    pub fn new(options: &TwinOptions, domain: u16) -> Result<Self, TwinError> {
+        let participant =
+            Participant::new(&DdsConfig { domain, interface: Some(options.interface.clone()) })?;
+        let mut requests: Reader<Request> =
+            participant.reader(&go2::request_topic(go2::SPORT_SERVICE))?;
+        let mut responses: Writer<Response> =
+            participant.writer(&go2::response_topic(go2::SPORT_SERVICE))?;
+        let latest = Arc::new(Mutex::new(None));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (l, s) = (Arc::clone(&latest), Arc::clone(&stop));
+        let thread = std::thread::Builder::new()
+            .name("twin-sport".into())
+            .spawn(move || {
+                while !s.load(Ordering::Acquire) {
+                    let Ok(Some(request)) = requests.wait(Duration::from_millis(20)) else {
+                        continue;
+                    };
+                    let code = match sport_command(&request) {
+                        Some(command) => {
+                            if let Ok(mut latest) = l.lock() {
+                                *latest = Some((Instant::now(), command));
+                            }
+                            0
+                        }
+                        None => 3203,
+                    };
+                    if !request.header.policy.noreply {
+                        let response = Response {
+                            header: ResponseHeader {
+                                identity: request.header.identity,
+                                status: ResponseStatus { code },
+                            },
+                            data: String::new(),
+                            binary: Vec::new(),
+                        };
+                        let _ = responses.write(&response);
+                    }
+                }
+            })
+            .map_err(|e| DdsError::Thread(e.to_string()))?;
+        Ok(Self {
+            latest,
+            states: participant.writer(go2::SPORT_MODE_STATE_TOPIC)?,
+            state: SportModeState::default(),
+            _switcher: MotionSwitcher::serve(&participant)?,
+            stop,
+            thread: Some(thread),
+            _participant: participant,
+        })
+    }
+
+    /// The velocity of the last Move (zero after StopMove), aged by its arrival; none before
+    /// the first.
+    pub fn input(&self) -> LeaderInput {
+        match self.latest.lock().ok().and_then(|l| *l) {
+            Some((at, command)) => LeaderInput { command, age_s: at.elapsed().as_secs_f64() },
+            None => LeaderInput::NONE,
+        }
+    }
+
+    /// Publishes the robot's sport-mode state at `time_s`: its trunk's position, world
+    /// velocity, yaw rate and attitude.
+    pub fn publish(&mut self, time_s: f64, robot: &RobotState) -> Result<(), DdsError> {
+        let c = &robot.config;
+        let s = &mut self.state;
+        s.stamp = TimeSpec { sec: time_s.floor() as i32, nanosec: (time_s.fract() * 1e9) as u32 };
+        s.position = c.position.map(|v| v as f32).into();
+        s.body_height = c.position.z as f32;
+        s.velocity = robot.world_linear_velocity().map(|v| v as f32).into();
+        s.yaw_speed = robot.world_angular_velocity().z as f32;
+        let q = c.orientation.quaternion();
+        s.imu_state.quaternion = [q.w, q.i, q.j, q.k].map(|v| v as f32);
+        let (roll, pitch, yaw) = c.orientation.euler_angles();
+        s.imu_state.rpy = [roll, pitch, yaw].map(|v| v as f32);
+        // Locomotion, trotting: the vendor controller walking.
+        (s.mode, s.gait_type) = (3, 1);
+        self.states.write(&self.state)
+    }
+}
+
+impl Drop for SportTwin {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+/// The velocity a sport request asks for: Move's `{"x": vx, "y": vy, "z": yaw rate}` (the
+/// SDK's parameter names), StopMove's zero; `None` for another request or a bad parameter.
+pub fn sport_command(request: &Request) -> Option<VelocityCommand> {
+    match request.header.identity.api_id {
+        go2::SPORT_MOVE => {
+            let p: serde_json::Value = serde_json::from_str(&request.parameter).ok()?;
+            let axis = |name: &str| p.get(name).and_then(serde_json::Value::as_f64);
+            let command = VelocityCommand { vx: axis("x")?, vy: axis("y")?, yaw_rate: axis("z")? };
+            command.is_finite().then_some(command)
+        }
+        go2::SPORT_STOP_MOVE => Some(VelocityCommand::STOP),
+        _ => None,
+    }
+}

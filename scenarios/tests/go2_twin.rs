@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use tandem_scenarios::distributed::{DistributedOptions, program};
 use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::Scenario;
-use tandem_scenarios::twin::{MotionSwitcher, TwinOptions, joint_command};
+use tandem_scenarios::twin::{Go2Twin, MotionSwitcher, TwinCounts, TwinOptions, joint_command};
 use tandem_shared::dds::{DdsConfig, Participant};
 use tandem_shared::go2;
 use tandem_shared::msg::unitree_go::{LowCmd, LowState};
@@ -164,4 +164,110 @@ fn the_watchdog_damps_when_the_twin_stops() {
     let log = std::fs::read_to_string(&log_path).unwrap();
     assert_eq!(status.code(), Some(3), "{log}");
     assert!(log.contains("no rt/lowstate for"), "{log}");
+}
+
+/// Writes `command` until the twin has taken it (DDS drops what is written before the reader
+/// matched), and returns the twin's counts then.
+fn until_taken(
+    twin: &mut Go2Twin,
+    writer: &mut tandem_shared::dds::Writer<LowCmd>,
+    command: &LowCmd,
+    counted: impl Fn(&TwinCounts) -> bool,
+) -> TwinCounts {
+    let start = Instant::now();
+    while !counted(&twin.counts()) {
+        assert!(start.elapsed() < Duration::from_secs(10), "the twin never took the command");
+        writer.write(command).unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+        twin.take_commands();
+    }
+    twin.counts()
+}
+
+#[test]
+fn the_twin_applies_only_signed_commands_after_the_vendor_controller_is_released() {
+    use tandem_shared::dds::RpcClient;
+    use tandem_shared::transport::{Node, TransportConfig};
+    let node = Node::open(&TransportConfig {
+        team: "go2-crc".into(),
+        listen: vec![format!("tcp/127.0.0.1:{}", free_port_pair())],
+        connect: Vec::new(),
+        tls: None,
+        access: None,
+    })
+    .unwrap();
+    let domain = 23;
+    let options = TwinOptions { interface: "lo".into(), domain };
+    let mut twin = Go2Twin::new(&node, "go2", &options, domain, 500.0).unwrap();
+    let participant =
+        Participant::new(&DdsConfig { domain, interface: Some("lo".into()) }).unwrap();
+    let mut writer = participant.writer::<LowCmd>(go2::LOWCMD_TOPIC).unwrap();
+    let mut command = LowCmd::damping(3.0);
+    command.motor_cmd[go2::sdk_slot(4)].kp = 20.0;
+    command.motor_cmd[go2::sdk_slot(4)].q = 0.7;
+    command.sign();
+    let applied = |twin: &mut Go2Twin| {
+        let mut out = tandem_shared::command::JointCommand::OFF;
+        let sensors = tandem_scenarios::controller::Sensors::default();
+        let leader = tandem_scenarios::controller::LeaderInput::NONE;
+        use tandem_scenarios::controller::Controller;
+        twin.tick(&sensors, &leader, &mut out);
+        out
+    };
+    // The vendor controller holds the motors until released: the command is refused.
+    let counts = until_taken(&mut twin, &mut writer, &command, |c| c.while_vendor > 0);
+    assert_eq!(counts.commands, 0);
+    assert_eq!(applied(&mut twin), tandem_shared::command::JointCommand::OFF);
+    let mut switcher = RpcClient::new(&participant, go2::MOTION_SWITCHER_SERVICE).unwrap();
+    switcher.call(go2::MOTION_SWITCHER_RELEASE_MODE, "{}", Duration::from_secs(5)).unwrap();
+    // A bad CRC is refused, as the robot refuses it.
+    let mut forged = command.clone();
+    forged.crc ^= 1;
+    let counts = until_taken(&mut twin, &mut writer, &forged, |c| c.bad_crc > 0);
+    assert_eq!(counts.commands, 0);
+    // A signed one is applied, in tandem's joint order (joint 4, FR's thigh, is SDK slot 1).
+    until_taken(&mut twin, &mut writer, &command, |c| c.commands > 0);
+    let out = applied(&mut twin);
+    assert_eq!(out, joint_command(&command));
+    assert_eq!((out.kp[4], out.position[4], out.kd[0]), (20.0, 0.7f32 as f64, 3.0));
+}
+
+#[test]
+fn the_vendor_controller_comes_back_only_to_a_lying_robot() {
+    use tandem_shared::dds::RpcClient;
+    let domain = 24;
+    let participant =
+        Participant::new(&DdsConfig { domain, interface: Some("lo".into()) }).unwrap();
+    let mut states = participant.writer::<LowState>(go2::LOWSTATE_TOPIC).unwrap();
+    let switcher = MotionSwitcher::serve(&participant).unwrap();
+    // A participant of its own: RustDDS does not deliver between one participant's endpoints.
+    let caller = Participant::new(&DdsConfig { domain, interface: Some("lo".into()) }).unwrap();
+    let mut client = RpcClient::new(&caller, go2::MOTION_SWITCHER_SERVICE).unwrap();
+    client.call(go2::MOTION_SWITCHER_RELEASE_MODE, "{}", Duration::from_secs(5)).unwrap();
+    assert_eq!(switcher.mode(), "");
+    let mut vendor = |state: &LowState| {
+        let mut child = Command::new(program("tandem-follower", "TANDEM_FOLLOWER"))
+            .args(["go2-vendor", "--iface", "lo", "--domain", &domain.to_string()])
+            .stdin(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("tandem-follower is built");
+        while child.try_wait().unwrap().is_none() {
+            states.write(state).unwrap();
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let output = child.wait_with_output().unwrap();
+        (output.status.code(), String::from_utf8_lossy(&output.stderr).into_owned())
+    };
+    let mut standing = ServoTwin::lying();
+    for joint in 0..12 {
+        standing.state.motor_state[go2::sdk_slot(joint)].q = [0.0, 0.9, -1.8][joint % 3];
+    }
+    let (code, stderr) = vendor(&standing.state);
+    assert_eq!(code, Some(3), "{stderr}");
+    assert!(stderr.contains("not lying down"), "{stderr}");
+    assert_eq!(switcher.mode(), "", "a standing robot stays released");
+    let (code, stderr) = vendor(&ServoTwin::lying().state);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(switcher.mode(), "normal");
 }

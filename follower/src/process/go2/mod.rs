@@ -608,3 +608,48 @@ pub fn active_mode(switcher: &mut RpcClient) -> Result<String, RpcError> {
         .map_err(|e| RpcError::Malformed(format!("CheckMode data {:?}: {e}", response.data)))?;
     Ok(data.get("name").and_then(|n| n.as_str()).unwrap_or_default().to_string())
 }
+
+/// Gives the robot back to its vendor controller (`tandem-follower go2-vendor`): only with the
+/// robot lying (its state read first, unless `options.hung`), the motion switcher selects the
+/// vendor's `normal` mode, and this waits until it says so.
+pub fn restore_vendor_controller(options: &Go2Options, params: &Go2Params) -> Result<(), Go2Error> {
+    let participant = Participant::new(&DdsConfig {
+        domain: options.domain,
+        interface: Some(options.interface.clone()),
+    })?;
+    let timeout = Duration::from_secs_f64(params.engage_timeout_s);
+    let mut states: Reader<LowState> = participant.reader(go2::LOWSTATE_TOPIC)?;
+    let state = states.wait(timeout)?.ok_or_else(|| Go2Error::NoState {
+        interface: options.interface.clone(),
+        domain: options.domain,
+        timeout_s: params.engage_timeout_s,
+    })?;
+    let q = convert::sensors(&state, 0.0).joints.position;
+    if !options.hung && !params.is_lying(&q) {
+        let pose = params.lying_pose();
+        let j = (0..JOINT_COUNT).find(|&j| (q[j] - pose[j]).abs() > params.lying_tolerance_rad);
+        let j = j.unwrap_or(0);
+        return Err(Go2Error::NotLying {
+            joint: tandem_shared::robot::JOINT_NAMES[j],
+            angle_rad: q[j],
+            lying_rad: pose[j],
+            tolerance_rad: params.lying_tolerance_rad,
+        });
+    }
+    let mut switcher = RpcClient::new(&participant, go2::MOTION_SWITCHER_SERVICE)?;
+    let fail = |e: RpcError| Go2Error::MotionSwitcher(e.to_string());
+    let deadline = Instant::now() + timeout;
+    loop {
+        let mode = active_mode(&mut switcher).map_err(fail)?;
+        if !mode.is_empty() {
+            return Ok(());
+        }
+        if Instant::now() >= deadline {
+            return Err(Go2Error::MotionSwitcher("the vendor's mode did not come back".into()));
+        }
+        switcher
+            .call(go2::MOTION_SWITCHER_SELECT_MODE, r#"{"name":"normal"}"#, RPC_TIMEOUT)
+            .map_err(fail)?;
+        std::thread::sleep(Duration::from_millis(500));
+    }
+}
