@@ -68,13 +68,19 @@ struct ServoTwin {
     state: LowState,
 }
 
+/// The follower's default lying pose, in tandem's joint order: the right hips mirrored.
+fn lying_pose() -> [f64; 12] {
+    std::array::from_fn(|joint| {
+        let side = if (joint / 3) % 2 == 1 && joint % 3 == 0 { -1.0 } else { 1.0 };
+        side * [0.0, 1.36, -2.65][joint % 3]
+    })
+}
+
 impl ServoTwin {
     fn lying() -> Self {
         let mut state = LowState::default();
-        let lying = [0.0, 1.36, -2.65];
-        for joint in 0..12 {
-            let side = if (joint / 3) % 2 == 1 && joint % 3 == 0 { -1.0 } else { 1.0 };
-            state.motor_state[go2::sdk_slot(joint)].q = side * lying[joint % 3];
+        for (joint, q) in lying_pose().into_iter().enumerate() {
+            state.motor_state[go2::sdk_slot(joint)].q = q as f32;
         }
         state.imu_state.quaternion = [1.0, 0.0, 0.0, 0.0];
         state.imu_state.accelerometer = [0.0, 0.0, 9.81];
@@ -92,62 +98,133 @@ impl ServoTwin {
     }
 }
 
+/// `tandem-follower run --robot go2` as a process against a [`ServoTwin`] served from the test
+/// over real DDS on `lo`, with the robot's motion switcher.
+struct FollowerOnDds {
+    states: tandem_shared::dds::Writer<LowState>,
+    commands: tandem_shared::dds::Reader<LowCmd>,
+    switcher: MotionSwitcher,
+    follower: std::process::Child,
+    log_path: PathBuf,
+    twin: ServoTwin,
+    start: Instant,
+    last_state: Instant,
+    // Last: the endpoints above must go before their participant.
+    _participant: Participant,
+}
+
+impl FollowerOnDds {
+    /// Starts the follower on `domain` with the watchdog `watchdog_s`.
+    fn start(name: &str, domain: u16, watchdog_s: f64) -> Self {
+        let participant =
+            Participant::new(&DdsConfig { domain, interface: Some("lo".into()) }).unwrap();
+        let dir = temp_dir(name);
+        let log_path = dir.join("follower.log");
+        let log = std::fs::File::create(&log_path).unwrap();
+        let port = free_port_pair();
+        let follower = Command::new(program("tandem-follower", "TANDEM_FOLLOWER"))
+            .args(["run", "--name", "go2", "--team", name])
+            .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
+            .args(["--robot", "go2", "--iface", "lo", "--domain", &domain.to_string()])
+            .args(["--set", &format!("go2.watchdog_s={watchdog_s}")])
+            .stdin(Stdio::null())
+            .stdout(log.try_clone().unwrap())
+            .stderr(log)
+            .spawn()
+            .expect("tandem-follower is built (cargo build -p tandem-follower)");
+        Self {
+            states: participant.writer(go2::LOWSTATE_TOPIC).unwrap(),
+            commands: participant.reader(go2::LOWCMD_TOPIC).unwrap(),
+            switcher: MotionSwitcher::serve(&participant).unwrap(),
+            follower,
+            log_path,
+            twin: ServoTwin::lying(),
+            start: Instant::now(),
+            last_state: Instant::now(),
+            _participant: participant,
+        }
+    }
+
+    /// Publishes the state at 500 Hz and follows the commands until `done` says so for one of
+    /// them, or the follower has exited (at most 60 s); every command is signed.
+    fn serve_until(&mut self, mut done: impl FnMut(&LowCmd) -> bool) {
+        let period = Duration::from_millis(2);
+        let mut next = Instant::now();
+        while self.follower.try_wait().unwrap().is_none() {
+            assert!(self.start.elapsed() < Duration::from_secs(60), "{}", self.log());
+            self.twin.state.tick = self.start.elapsed().as_millis() as u32;
+            self.twin.state.sign();
+            self.states.write(&self.twin.state).unwrap();
+            self.last_state = Instant::now();
+            while let Ok(Some(command)) = self.commands.take() {
+                assert!(command.crc_ok(), "every LowCmd is signed");
+                self.twin.follow(&command);
+                if done(&command) {
+                    return;
+                }
+            }
+            next += period;
+            std::thread::sleep(next.saturating_duration_since(Instant::now()));
+        }
+    }
+
+    /// Serves until the compliant controller has run for about 2 s after the stand-up.
+    fn serve_until_controlled(&mut self) {
+        let damping = LowCmd::damping(2.0);
+        let mut controlled = 0;
+        self.serve_until(|command| {
+            assert_ne!(command, &damping, "damped too early");
+            controlled += 1;
+            controlled >= 2000
+        });
+        assert!(controlled >= 2000, "the follower exited: {}", self.log());
+        assert_eq!(self.switcher.mode(), "", "the follower released the vendor controller");
+    }
+
+    /// Serves until the follower has exited (at most 10 s), handing each command to `check`;
+    /// its exit code and log.
+    fn serve_until_exit(mut self, mut check: impl FnMut(&LowCmd)) -> (Option<i32>, String) {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while self.follower.try_wait().unwrap().is_none() {
+            assert!(Instant::now() < deadline, "the follower did not exit: {}", self.log());
+            self.serve_until(|command| {
+                check(command);
+                true
+            });
+        }
+        self.exit()
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.log_path).unwrap_or_default()
+    }
+
+    /// The follower's exit code and log.
+    fn exit(mut self) -> (Option<i32>, String) {
+        let status = self.follower.wait().unwrap();
+        (status.code(), self.log())
+    }
+}
+
+/// The damping command of the follower's defaults (`control.fallback_damping`).
+fn damping() -> LowCmd {
+    LowCmd::damping(2.0)
+}
+
 #[test]
 fn the_watchdog_damps_when_the_twin_stops() {
     // 50 ms unless asked (TANDEM_WATCHDOG_S=0.008 measures a real robot's setting): a test
     // machine shared with other tests must not trip it before the twin stops.
     let watchdog_s: f64 =
         std::env::var("TANDEM_WATCHDOG_S").ok().and_then(|v| v.parse().ok()).unwrap_or(0.05);
-    let domain = 22;
-    let participant =
-        Participant::new(&DdsConfig { domain, interface: Some("lo".into()) }).unwrap();
-    let mut states = participant.writer::<LowState>(go2::LOWSTATE_TOPIC).unwrap();
-    let mut commands = participant.reader::<LowCmd>(go2::LOWCMD_TOPIC).unwrap();
-    let switcher = MotionSwitcher::serve(&participant).unwrap();
-    let dir = temp_dir("watchdog");
-    let log_path = dir.join("follower.log");
-    let log = std::fs::File::create(&log_path).unwrap();
-    let port = free_port_pair();
-    let mut follower = Command::new(program("tandem-follower", "TANDEM_FOLLOWER"))
-        .args(["run", "--name", "go2", "--team", "go2-watchdog"])
-        .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
-        .args(["--robot", "go2", "--iface", "lo", "--domain", &domain.to_string()])
-        .args(["--set", &format!("go2.watchdog_s={watchdog_s}")])
-        .stdin(Stdio::null())
-        .stdout(log.try_clone().unwrap())
-        .stderr(log)
-        .spawn()
-        .expect("tandem-follower is built (cargo build -p tandem-follower)");
-    let damping = LowCmd::damping(2.0);
-    let mut twin = ServoTwin::lying();
-    let period = Duration::from_millis(2);
-    let start = Instant::now();
-    let mut controlled = 0;
-    let mut next = start;
-    let mut last_state = start;
-    // Serve until the controller has run a while (past the 2 s stand-up), at most 60 s.
-    while controlled < 1500 {
-        assert!(start.elapsed() < Duration::from_secs(60), "no control after 60 s");
-        twin.state.tick = start.elapsed().as_millis() as u32;
-        twin.state.sign();
-        states.write(&twin.state).unwrap();
-        last_state = Instant::now();
-        while let Ok(Some(command)) = commands.take() {
-            assert!(command.crc_ok(), "every LowCmd is signed");
-            assert_ne!(command, damping, "damped before the twin stopped: {:?}", switcher.mode());
-            twin.follow(&command);
-            controlled += 1;
-        }
-        next += period;
-        std::thread::sleep(next.saturating_duration_since(Instant::now()));
-    }
-    assert_eq!(switcher.mode(), "", "the follower released the vendor controller");
+    let mut robot = FollowerOnDds::start("go2-watchdog", 22, watchdog_s);
+    robot.serve_until_controlled();
     // The twin stops publishing; the follower must damp on its own.
     let mut damped_after = None;
-    while last_state.elapsed() < Duration::from_secs(2) {
-        if let Ok(Some(command)) = commands.wait(Duration::from_millis(1)) {
-            if command == damping {
-                damped_after.get_or_insert(last_state.elapsed());
+    while robot.last_state.elapsed() < Duration::from_secs(2) {
+        if let Ok(Some(command)) = robot.commands.wait(Duration::from_millis(1)) {
+            if command == damping() {
+                damped_after.get_or_insert(robot.last_state.elapsed());
             } else {
                 assert!(damped_after.is_none(), "a command other than damping after the damping");
             }
@@ -160,10 +237,58 @@ fn the_watchdog_damps_when_the_twin_stops() {
         watchdog_s * 1e3,
         damped_after.as_secs_f64() * 1e3
     );
-    let status = follower.wait().unwrap();
-    let log = std::fs::read_to_string(&log_path).unwrap();
-    assert_eq!(status.code(), Some(3), "{log}");
+    let (code, log) = robot.exit();
+    assert_eq!(code, Some(3), "{log}");
     assert!(log.contains("no rt/lowstate for"), "{log}");
+}
+
+#[test]
+fn the_remotes_chord_damps_at_once() {
+    let mut robot = FollowerOnDds::start("go2-estop", 25, 0.05);
+    robot.serve_until_controlled();
+    // L2 alone does nothing; L2 and B together damp (bit 5 of byte 2, bit 1 of byte 3).
+    robot.twin.state.wireless_remote[2] = 1 << 5;
+    let mut after_l2 = 0;
+    robot.serve_until(|command| {
+        assert_ne!(command, &damping(), "L2 alone damped");
+        after_l2 += 1;
+        after_l2 >= 200
+    });
+    robot.twin.state.wireless_remote[3] = 1 << 1;
+    let pressed = Instant::now();
+    robot.serve_until(|command| *command == damping());
+    println!("the chord damped {:.1} ms after it was sent", pressed.elapsed().as_secs_f64() * 1e3);
+    // The controller never gets the robot back: only damping follows, until the follower exits.
+    robot.twin.state.wireless_remote = [0; 40];
+    let (code, log) = robot.serve_until_exit(|command| {
+        assert_eq!(command, &damping(), "a command other than damping after the stop");
+    });
+    assert_eq!(code, Some(3), "{log}");
+    assert!(log.contains("emergency stop"), "{log}");
+}
+
+#[test]
+fn a_low_battery_lies_the_robot_down_before_the_damping() {
+    let mut robot = FollowerOnDds::start("go2-battery", 26, 0.05);
+    robot.serve_until_controlled();
+    robot.twin.state.bms_state.soc = 15;
+    // A controlled stop: the joints are brought to the lying pose, and then the damping.
+    let mut last_targets = None;
+    robot.serve_until(|command| {
+        if *command == damping() {
+            return true;
+        }
+        last_targets = Some(joint_command(command));
+        false
+    });
+    let last = last_targets.expect("commands before the damping");
+    let lying = lying_pose();
+    for j in 0..12 {
+        assert!((last.position[j] - lying[j]).abs() < 1e-3, "joint {j}: {:?}", last.position);
+    }
+    let (code, log) = robot.serve_until_exit(|command| assert_eq!(command, &damping()));
+    assert_eq!(code, Some(3), "{log}");
+    assert!(log.contains("battery at 15 %"), "{log}");
 }
 
 /// Writes `command` until the twin has taken it (DDS drops what is written before the reader

@@ -565,20 +565,39 @@ fn watchdog_thread(shared: &Arc<Shared>, timeout_s: f64) -> impl FnOnce() + Send
                 }
                 continue;
             }
-            let now = shared.now_ns();
-            let state = shared.last_state_ns.load(Ordering::Acquire);
-            let unanswered = shared.unanswered_ns.load(Ordering::Acquire);
-            // Only once commanding: before, the robot is the vendor's or lies passive.
-            if shared.last_command_ns.load(Ordering::Acquire) == 0 {
-                continue;
-            }
-            let silent_ms = |since: u64| now.saturating_sub(since) as f64 * 1e-6;
-            if now.saturating_sub(state) > timeout_ns {
-                shared.trip(Trip::StateSilent { silent_ms: silent_ms(state) });
-            } else if unanswered != 0 && now.saturating_sub(unanswered) > timeout_ns {
-                shared.trip(Trip::LoopSilent { silent_ms: silent_ms(unanswered) });
+            let verdict = watchdog(
+                shared.now_ns(),
+                shared.last_state_ns.load(Ordering::Acquire),
+                shared.unanswered_ns.load(Ordering::Acquire),
+                shared.last_command_ns.load(Ordering::Acquire) != 0,
+                timeout_ns,
+            );
+            if let Some(trip) = verdict {
+                shared.trip(trip);
             }
         }
+    }
+}
+
+/// The watchdog's verdict at `now_ns`: `rt/lowstate` silent since `last_state_ns`, or the
+/// state that arrived at `unanswered_ns` (0: none) still unanswered, for longer than
+/// `timeout_ns`. Only once `commanding`: before, the robot is the vendor's, or lies passive.
+fn watchdog(
+    now_ns: u64,
+    last_state_ns: u64,
+    unanswered_ns: u64,
+    commanding: bool,
+    timeout_ns: u64,
+) -> Option<Trip> {
+    let silent_ms = |since: u64| now_ns.saturating_sub(since) as f64 * 1e-6;
+    if !commanding {
+        None
+    } else if now_ns.saturating_sub(last_state_ns) > timeout_ns {
+        Some(Trip::StateSilent { silent_ms: silent_ms(last_state_ns) })
+    } else if unanswered_ns != 0 && now_ns.saturating_sub(unanswered_ns) > timeout_ns {
+        Some(Trip::LoopSilent { silent_ms: silent_ms(unanswered_ns) })
+    } else {
+        None
     }
 }
 
@@ -651,5 +670,33 @@ pub fn restore_vendor_controller(options: &Go2Options, params: &Go2Params) -> Re
             .call(go2::MOTION_SWITCHER_SELECT_MODE, r#"{"name":"normal"}"#, RPC_TIMEOUT)
             .map_err(fail)?;
         std::thread::sleep(Duration::from_millis(500));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn the_watchdog_trips_on_a_silent_robot_or_a_late_loop_and_only_once_commanding() {
+        let timeout = 8 * MS;
+        // States every 2 ms, each answered: nothing.
+        assert_eq!(watchdog(100 * MS, 99 * MS, 0, true, timeout), None);
+        // Not commanding yet (engaging, or the vendor's): nothing, however long.
+        assert_eq!(watchdog(100 * MS, 0, 0, false, timeout), None);
+        // The robot silent for 9 ms.
+        assert!(matches!(
+            watchdog(100 * MS, 91 * MS, 0, true, timeout),
+            Some(Trip::StateSilent { silent_ms }) if (silent_ms - 9.0).abs() < 1e-9
+        ));
+        // States keep coming, but the one of 91 ms is still unanswered: the loop is late.
+        assert!(matches!(
+            watchdog(100 * MS, 99 * MS, 91 * MS, true, timeout),
+            Some(Trip::LoopSilent { silent_ms }) if (silent_ms - 9.0).abs() < 1e-9
+        ));
+        // Unanswered for 7 ms only: nothing yet.
+        assert_eq!(watchdog(100 * MS, 99 * MS, 93 * MS, true, timeout), None);
     }
 }
