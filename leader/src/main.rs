@@ -23,6 +23,10 @@ enum Command {
         file: PathBuf,
     },
     /// Guide a follower over Zenoh with a script, a gamepad or the keyboard.
+    ///
+    /// With --drive (a simulated robot) or --go2 (this leader's own Go2, over DDS) the source
+    /// walks a leader robot that carries the rod's other end, and the follower, sent standing
+    /// commands, follows by the rod.
     Run(Box<run_cli::RunArgs>),
     /// Make the team's certificates for mutual TLS between leader and followers.
     Pki {

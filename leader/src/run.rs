@@ -1,6 +1,12 @@
 //! `tandem-leader run`: guides one follower with velocity commands from a source, over Zenoh,
 //! with heartbeats, until the source is done or SIGINT.
+//!
+//! The source's command goes where [`RunOptions::robot`] says: to the follower's `cmd_vel`, or
+//! to a leader robot that carries the rod's other end, a simulated one over Zenoh or the
+//! leader's own Go2 over DDS ([`crate::go2`]). With a leader robot the follower is sent
+//! standing commands and moves only with the rod's force.
 
+use crate::go2::{Go2Error, Go2Options, VendorGo2, odometry};
 use crate::link::{Clock, LeaderLink, status_line};
 use crate::script::CommandScript;
 use std::io::{IsTerminal, Write};
@@ -10,7 +16,8 @@ use std::time::{Duration, Instant};
 use tandem_shared::command::VelocityCommand;
 use tandem_shared::keys::Topic;
 use tandem_shared::msg::geometry_msgs::TwistStamped;
-use tandem_shared::transport::{Node, TransportConfig, TransportError};
+use tandem_shared::msg::nav_msgs::Odometry;
+use tandem_shared::transport::{Node, Publisher, TransportConfig, TransportError};
 
 /// Where velocity commands come from.
 pub trait VelocitySource {
@@ -40,16 +47,29 @@ impl VelocitySource for CommandScript {
     }
 }
 
+/// A leader robot this leader walks with the source's commands: a Go2 under its vendor's
+/// controller, carrying the other end of the rod.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LeaderRobot {
+    /// A simulated robot of this name: the commands go to its `vendor_cmd_vel` key, over Zenoh
+    /// to the simulator that serves it.
+    Simulated(String),
+    /// The leader's own Go2, over DDS: the commands go to its sport service, and its pose to
+    /// the follower on the leader's `pose` key.
+    Go2(Go2Options),
+}
+
 /// How the leader runs.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
     /// The follower to guide.
     pub follower: String,
-    /// A leader robot this leader drives (a Go2 under its vendor's controller, carrying the
-    /// other end of the rod): the source's commands go to that robot's `vendor_cmd_vel` key,
-    /// and the follower is sent standing commands with its heartbeats, so that it moves only
-    /// with the rod's force.
-    pub drive: Option<String>,
+    /// This leader's name: the robot chunk of its own keys (`pose`), and with TLS its
+    /// certificate's.
+    pub name: String,
+    /// The leader robot the source walks, if any; the follower is then sent standing commands
+    /// with its heartbeats, so that it moves only with the rod's force.
+    pub robot: Option<LeaderRobot>,
     /// The network.
     pub transport: TransportConfig,
     /// Take time from the simulation clock instead of the wall clock.
@@ -74,27 +94,99 @@ pub struct RunReport {
     pub commands: u64,
     /// Echoes received.
     pub echoes: u64,
+    /// The leader robot's poses sent to the follower (a Go2's).
+    pub poses: u64,
     /// Time at the end [s].
     pub time_s: f64,
 }
 
-/// Runs until the source is done, `duration_s` has passed or `shutdown` is set.
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The Zenoh link.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The leader's own Go2.
+    #[error(transparent)]
+    Go2(#[from] Go2Error),
+    /// The run failed, and stopping the Go2 after it failed too: the robot may still walk.
+    #[error("{run}; and then {stop}")]
+    NotStopped {
+        /// Why the run failed.
+        run: Box<RunError>,
+        /// Why the StopMove failed.
+        stop: Go2Error,
+    },
+}
+
+/// Where the source's commands go.
+enum Target {
+    /// The follower's `cmd_vel`.
+    Follower,
+    /// A simulated leader robot's `vendor_cmd_vel`.
+    Simulated(Publisher<TwistStamped>),
+    /// The leader's own Go2 (boxed: its readers and writers are large, and there is one), and
+    /// the publisher of its pose.
+    Go2 { robot: Box<VendorGo2>, pose: Publisher<Odometry> },
+}
+
+/// Runs until the source is done, `duration_s` has passed or `shutdown` is set. A Go2 is
+/// stopped on every exit, an error's too.
 pub fn run(
     source: &mut dyn VelocitySource,
     options: &RunOptions,
     shutdown: &AtomicBool,
-) -> Result<RunReport, TransportError> {
+) -> Result<RunReport, RunError> {
     let node = Node::open(&options.transport)?;
+    let mut target = match &options.robot {
+        None => Target::Follower,
+        Some(LeaderRobot::Simulated(robot)) => {
+            Target::Simulated(node.publisher(robot, Topic::VendorCmdVel)?)
+        }
+        Some(LeaderRobot::Go2(go2)) => Target::Go2 {
+            pose: node.publisher(&options.name, Topic::LeaderPose)?,
+            robot: Box::new(VendorGo2::open(go2)?),
+        },
+    };
+    // After the robot: opening a Go2 takes seconds, and a script starts at its first command.
     let clock =
         Arc::new(if options.sim_clock { Clock::sim(&node)? } else { Clock::Wall(Instant::now()) });
     let mut link = LeaderLink::new(&node, &options.follower, Arc::clone(&clock))?;
-    let mut driven = match &options.drive {
-        Some(robot) => Some(node.publisher::<TwistStamped>(robot, Topic::VendorCmdVel)?),
-        None => None,
+    let mut report =
+        RunReport { heartbeats: 0, commands: 0, echoes: 0, poses: 0, time_s: f64::NAN };
+    let result = lead(source, options, shutdown, &clock, &mut link, &mut target, &mut report);
+    if options.status_line {
+        // A carriage return too: a keyboard source's raw mode may still be on.
+        let _ = write!(std::io::stderr(), "\r\n");
+    }
+    // Every exit: the end, SIGINT and an error alike.
+    let stopped = match &mut target {
+        Target::Go2 { robot, .. } => robot.stop(),
+        Target::Follower | Target::Simulated(_) => Ok(()),
     };
+    report.echoes = link.view().echoes;
+    drop((link, target));
+    let _ = node.close();
+    match (result, stopped) {
+        (Ok(()), Ok(())) => Ok(report),
+        (Ok(()), Err(stop)) => Err(stop.into()),
+        (Err(run), Ok(())) => Err(run),
+        (Err(run), Err(stop)) => Err(RunError::NotStopped { run: Box::new(run), stop }),
+    }
+}
+
+/// The run's loop: heartbeats and commands on their schedules until the end.
+fn lead(
+    source: &mut dyn VelocitySource,
+    options: &RunOptions,
+    shutdown: &AtomicBool,
+    clock: &Clock,
+    link: &mut LeaderLink,
+    target: &mut Target,
+    report: &mut RunReport,
+) -> Result<(), RunError> {
     let (heartbeat_period, command_period) = (1.0 / options.heartbeat_hz, 1.0 / options.command_hz);
     let (mut next_heartbeat, mut next_command) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
-    let mut report = RunReport { heartbeats: 0, commands: 0, echoes: 0, time_s: f64::NAN };
     let mut last_status = Instant::now();
     let mut command = VelocityCommand::STOP;
     let mut stderr = std::io::stderr();
@@ -119,12 +211,21 @@ pub fn run(
         }
         if t >= next_command {
             command = source.command(t);
-            match &mut driven {
-                Some(robot) => {
+            match target {
+                Target::Follower => link.command(t, command)?,
+                Target::Simulated(robot) => {
                     robot.put(&command.stamped(t))?;
                     link.command(t, VelocityCommand::STOP)?;
                 }
-                None => link.command(t, command)?,
+                Target::Go2 { robot, pose } => {
+                    robot.command(command)?;
+                    link.command(t, VelocityCommand::STOP)?;
+                    // At the command rate, slower than the state's: enough to record.
+                    if let Some(odometry) = robot.latest_state()?.and_then(|s| odometry(&s, t)) {
+                        pose.put(&odometry)?;
+                        report.poses += 1;
+                    }
+                }
             }
             report.commands += 1;
             next_command = (next_command + command_period).max(t);
@@ -135,14 +236,7 @@ pub fn run(
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    if options.status_line {
-        // A carriage return too: a keyboard source's raw mode may still be on.
-        let _ = write!(stderr, "\r\n");
-    }
-    report.echoes = link.view().echoes;
-    drop(link);
-    let _ = node.close();
-    Ok(report)
+    Ok(())
 }
 
 /// Rewrites the status line in place on a terminal: back to the start of the line, the line cut

@@ -3,11 +3,13 @@
 use clap::{ArgGroup, Args};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use tandem_leader::go2::{Go2Error, Go2Options};
 use tandem_leader::joystick::TeleopLimits;
 use tandem_leader::keyboard::{KeyboardSource, KeyboardTeleop};
-use tandem_leader::run::{RunOptions, VelocitySource, run};
+use tandem_leader::run::{LeaderRobot, RunError, RunOptions, VelocitySource, run};
 use tandem_leader::script::CommandScript;
 use tandem_shared::cli::CommonArgs;
+use tandem_shared::dds::DdsError;
 use tandem_shared::transport::{Access, Pairing, TransportConfig};
 
 #[derive(Debug, Args)]
@@ -50,7 +52,8 @@ pub(crate) struct RunArgs {
     /// one whose telemetry and echoes this leader takes.
     #[arg(long, default_value = "follower")]
     follower: String,
-    /// This leader's certificate name with --tls-dir.
+    /// This leader's name: its keys' (the pose of its --go2), and its certificate's with
+    /// --tls-dir.
     #[arg(long, default_value = "leader")]
     name: String,
     /// The team, its certificates and the program serving the robots (whose clock
@@ -60,10 +63,21 @@ pub(crate) struct RunArgs {
     /// Endpoints to dial: the follower (and a simulator, for its clock).
     #[arg(long, value_name = "ENDPOINT", default_value = "tcp/127.0.0.1:7447")]
     connect: Vec<String>,
-    /// Drive this leader robot (under its vendor's controller, the rod's other end) with the
-    /// source; the follower then gets standing commands and follows by the rod alone.
+    /// Drive this simulated leader robot (under its vendor's controller, the rod's other end)
+    /// with the source; the follower then gets standing commands and follows by the rod alone.
     #[arg(long, value_name = "ROBOT")]
     drive: Option<String>,
+    /// Walk this leader's own Go2 (the rod's other end) with the source, through its sport
+    /// mode over DDS, and send its pose to the follower; the follower then gets standing
+    /// commands and follows by the rod alone. Every exit stops the robot, standing.
+    #[arg(long, requires = "iface", conflicts_with = "drive")]
+    go2: bool,
+    /// With --go2: the network interface wired to the Go2 (DDS uses it only).
+    #[arg(long, value_name = "IFACE", requires = "go2")]
+    iface: Option<String>,
+    /// With --go2: the Go2's DDS domain.
+    #[arg(long, value_name = "D", default_value_t = 0, requires = "go2")]
+    go2_domain: u16,
     /// Take time from the simulation's clock (a follower whose robot is simulated).
     #[arg(long)]
     sim_clock: bool,
@@ -119,7 +133,7 @@ fn gamepad(_id: Option<usize>, _limits: TeleopLimits) -> anyhow::Result<Box<dyn 
 }
 
 /// Exit 0 when the source is done (or after --duration-s, or SIGINT), 2 for bad input (no
-/// gamepad, no terminal), 3 when the link failed.
+/// gamepad, no terminal, no such --iface), 3 when the link or the Go2 failed.
 pub(crate) fn execute(args: RunArgs) -> ExitCode {
     let setup = || -> anyhow::Result<_> {
         let limits = TeleopLimits {
@@ -162,9 +176,19 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
             access,
         };
         transport.zenoh_config()?;
+        let robot = match (&args.drive, &args.iface) {
+            (Some(robot), _) => Some(LeaderRobot::Simulated(robot.clone())),
+            // Clap lets --iface come only with --go2, and --go2 only with it.
+            (None, Some(interface)) => Some(LeaderRobot::Go2(Go2Options {
+                interface: interface.clone(),
+                domain: args.go2_domain,
+            })),
+            (None, None) => None,
+        };
         let options = RunOptions {
             follower: args.follower.clone(),
-            drive: args.drive.clone(),
+            name: args.name.clone(),
+            robot,
             transport,
             sim_clock: args.sim_clock,
             heartbeat_hz: args.heartbeat_hz,
@@ -173,7 +197,13 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
             status_line: !args.quiet,
         };
         tandem_shared::transport::log_from_env()?;
-        let shutdown = tandem_shared::recorder::shutdown_flag()?;
+        // With --go2 every exit passes through StopMove: a second Ctrl-C that exited at once
+        // would leave the robot walking at its last Move.
+        let shutdown = if args.go2 {
+            tandem_shared::recorder::stop_flag()?
+        } else {
+            tandem_shared::recorder::shutdown_flag()?
+        };
         // Before the source: the keyboard's raw mode starts with it.
         if options.transport.is_plain_loopback() && !args.quiet {
             eprintln!(
@@ -195,15 +225,22 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
     drop(source);
     match result {
         Ok(report) => {
+            let poses = if args.go2 {
+                format!(", {} poses of the Go2 sent", report.poses)
+            } else {
+                String::new()
+            };
             eprintln!(
-                "tandem-leader: done at {:.3} s: {} heartbeats, {} commands sent, {} echoes back",
+                "tandem-leader: done at {:.3} s: {} heartbeats, {} commands sent, {} echoes back{poses}",
                 report.time_s, report.heartbeats, report.commands, report.echoes
             );
             ExitCode::SUCCESS
         }
         Err(err) => {
             eprintln!("error: {err}");
-            ExitCode::from(3)
+            // No such interface is the operator's input, as no gamepad is.
+            let bad_input = matches!(err, RunError::Go2(Go2Error::Dds(DdsError::NoInterface(_))));
+            ExitCode::from(if bad_input { 2 } else { 3 })
         }
     }
 }

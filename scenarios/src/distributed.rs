@@ -25,6 +25,7 @@ use crate::controller::Controller;
 use crate::remote::{RemoteFollower, STARTUP_TIMEOUT, VendorCommands};
 use crate::runner::Commands;
 use crate::twin::{Go2Twin, LEADER_DOMAIN_OFFSET, SportTwin, TwinError, TwinOptions};
+use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
@@ -132,6 +133,11 @@ pub struct Team {
     node: Node,
     options: DistributedOptions,
     children: Vec<(String, Child)>,
+    /// A twin run's robots, served from before the processes start (a process waits for its
+    /// robot's state and services before it does anything): each follower's, and each leader
+    /// robot's by name, until the runner takes them.
+    followers_dds: RefCell<Vec<(String, Go2Twin)>>,
+    leaders_dds: RefCell<Vec<(String, SportTwin)>>,
 }
 
 /// The program `name`: `$variable` if set, else beside this executable (cargo puts a
@@ -259,6 +265,13 @@ pub fn twin_domain(twin: &TwinOptions, index: usize) -> u16 {
     twin.domain + u16::try_from(index).unwrap_or(u16::MAX)
 }
 
+/// Takes robot `name`'s twin out of `served`.
+fn take<T>(served: &RefCell<Vec<(String, T)>>, name: &str) -> Option<T> {
+    let mut served = served.borrow_mut();
+    let index = served.iter().position(|(n, _)| n == name)?;
+    Some(served.swap_remove(index).1)
+}
+
 /// The DDS domain of the leader robot that follower `index` is paired with, in a twin run.
 pub fn leader_domain(twin: &TwinOptions, index: usize) -> u16 {
     twin_domain(twin, index) + LEADER_DOMAIN_OFFSET
@@ -329,7 +342,27 @@ impl Team {
             access: tls.is_some().then(|| bridge_access(followers)),
             tls,
         })?;
-        let mut team = Self { node, options: options.clone(), children: Vec::new() };
+        let (mut followers_dds, mut leaders_dds) = (Vec::new(), Vec::new());
+        if let Some(twin) = &options.go2_dds {
+            for (i, follower) in followers.iter().enumerate() {
+                let domain = twin_domain(twin, i);
+                followers_dds.push((
+                    follower.name.into(),
+                    Go2Twin::new(&node, follower.name, twin, domain)?,
+                ));
+                if let Some(leader_robot) = follower.drive {
+                    leaders_dds
+                        .push((leader_robot.into(), SportTwin::new(twin, leader_domain(twin, i))?));
+                }
+            }
+        }
+        let mut team = Self {
+            node,
+            options: options.clone(),
+            children: Vec::new(),
+            followers_dds: RefCell::new(followers_dds),
+            leaders_dds: RefCell::new(leaders_dds),
+        };
         for (i, follower) in followers.iter().enumerate() {
             let mut config = follower.config.clone();
             if options.go2_dds.is_some() {
@@ -446,7 +479,12 @@ impl Team {
         Ok(match &self.options.go2_dds {
             None => Commands::Driven(VendorCommands::new(&self.node, name)?),
             Some(twin) => {
-                Commands::Sport(Box::new(SportTwin::new(twin, leader_domain(twin, index))?))
+                let served = take(&self.leaders_dds, name);
+                let sport = match served {
+                    Some(sport) => sport,
+                    None => SportTwin::new(twin, leader_domain(twin, index))?,
+                };
+                Commands::Sport(Box::new(sport))
             }
         })
     }
@@ -464,7 +502,12 @@ impl Team {
                 Box::new(RemoteFollower::new(&self.node, name, rate_hz, Duration::from_secs(5))?)
             }
             Some(twin) => {
-                Box::new(Go2Twin::new(&self.node, name, twin, twin_domain(twin, index), rate_hz)?)
+                let served = take(&self.followers_dds, name);
+                let robot = match served {
+                    Some(robot) => robot,
+                    None => Go2Twin::new(&self.node, name, twin, twin_domain(twin, index))?,
+                };
+                Box::new(robot.with_rate(rate_hz))
             }
         })
     }

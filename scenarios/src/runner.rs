@@ -429,6 +429,11 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
     Ok(summary)
 }
 
+/// The gains a robot holds its pose with while the others engage: the Go2 SDK's stand
+/// example's.
+const HOLD_KP: f64 = 60.0;
+const HOLD_KD: f64 = 5.0;
+
 /// Runs the robots before the scenario's clock starts, until every controller has taken its
 /// robot over ([`Controller::ready`]): a twin's follower process releases the vendor
 /// controller and stands its robot up. Nothing is logged or measured; the clock stays at 0.
@@ -439,6 +444,23 @@ fn engage(
     dt: f64,
 ) -> Result<(), RunError> {
     let deadline = Instant::now() + crate::remote::STARTUP_TIMEOUT;
+    // The others (a vendor-controlled leader robot) hold their initial pose meanwhile, as a
+    // robot held still by its own controller: theirs start with the scenario's clock.
+    let holds: Vec<Option<JointCommand>> = robots
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            r.controller.ready().then(|| {
+                let joints = sim.robot_state(i).config.joints;
+                JointCommand {
+                    position: joints.into(),
+                    kp: [HOLD_KP; 12],
+                    kd: [HOLD_KD; 12],
+                    ..JointCommand::OFF
+                }
+            })
+        })
+        .collect();
     let mut step = 0;
     while !robots.iter().all(|r| r.controller.ready()) {
         if Instant::now() > deadline {
@@ -451,8 +473,10 @@ fn engage(
         for (i, robot) in robots.iter_mut().enumerate() {
             let state = sim.robot_state(i);
             robot.port.sample_joints(&state);
-            if robot.control_gate.fires(step) {
-                robot.control(0.0, &state)?;
+            match &holds[i] {
+                Some(hold) => robot.command = *hold,
+                None if robot.control_gate.fires(step) => robot.control(0.0, &state)?,
+                None => {}
             }
             robot.port.actuate(sim, &state, step, &robot.command);
         }

@@ -40,6 +40,9 @@ use tandem_shared::transport::{Node, Publisher, TransportError};
 /// the run fails.
 pub const SILENCE_TIMEOUT: Duration = Duration::from_secs(5);
 
+/// The Go2's low-level rate [Hz].
+pub const ROBOT_RATE_HZ: f64 = 500.0;
+
 /// A tick that starts this far behind its time counts as late.
 const LATE: Duration = Duration::from_millis(2);
 
@@ -211,19 +214,19 @@ impl Drop for Go2Twin {
 }
 
 impl Go2Twin {
-    /// Serves robot `name` on `options`' interface in `domain`, ticking at `rate_hz`; the
-    /// follower's telemetry comes over Zenoh on `node`.
+    /// Serves robot `name` on `options`' interface in `domain`, at the robot's 500 Hz
+    /// ([`Go2Twin::with_rate`] for another); the follower's telemetry comes over Zenoh on
+    /// `node`.
     pub fn new(
         node: &Node,
         name: &str,
         options: &TwinOptions,
         domain: u16,
-        rate_hz: f64,
     ) -> Result<Self, TwinError> {
         let participant =
             Participant::new(&DdsConfig { domain, interface: Some(options.interface.clone()) })?;
         Ok(Self {
-            rate_hz,
+            rate_hz: ROBOT_RATE_HZ,
             state: LowState::default(),
             states: participant.writer(go2::LOWSTATE_TOPIC)?,
             commands: participant.reader(go2::LOWCMD_TOPIC)?,
@@ -239,6 +242,12 @@ impl Go2Twin {
             name: name.into(),
             _participant: participant,
         })
+    }
+
+    /// The twin ticking at `rate_hz` (its follower's control rate).
+    pub fn with_rate(mut self, rate_hz: f64) -> Self {
+        self.rate_hz = rate_hz;
+        self
     }
 
     /// What the twin counted so far.

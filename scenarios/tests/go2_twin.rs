@@ -62,6 +62,33 @@ fn the_follower_binary_stands_and_trots_the_go2_twin() {
     assert!(ticks > 4000, "{ticks} controller ticks in 10 s at 500 Hz");
 }
 
+#[test]
+fn a_leader_go2_in_sport_mode_leads_the_follower_go2_over_the_rod() {
+    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+    let scenario = Scenario::from_file(&cases.join("robot-robot-carry.toml")).unwrap();
+    let distributed = DistributedOptions {
+        team: "go2-pair".into(),
+        base_port: free_port_pair(),
+        go2_dds: Some(TwinOptions { interface: "lo".into(), domain: 27 }),
+        ..DistributedOptions::default()
+    };
+    let out = temp_dir("pair");
+    let options = RunOptions {
+        backend: Backend::Rapier,
+        seed: None,
+        out_dir: out.clone(),
+        progress: false,
+        distributed: Some(distributed),
+    };
+    let summary = runner::run(&scenario, &options).unwrap();
+    let logs = ["go2.tandem-follower.log", "go2.tandem-leader.log"]
+        .map(|name| std::fs::read_to_string(out.join(name)).unwrap_or_default());
+    assert!(summary.passed, "{:#?}\nlogs:\n{}", summary.criteria, logs.join("\n"));
+    // The leader robot walked under its vendor controller on the leader's Move requests.
+    let drift = summary.metrics.get("lead.base_drift_m").copied().flatten();
+    assert!(drift.is_some_and(|d| d > 1.2), "{drift:?}");
+}
+
 /// A robot without physics: its joints go where the last command's position targets say (the
 /// motors as ideal servos), so that the follower stands it up and then controls it.
 struct ServoTwin {
@@ -323,7 +350,7 @@ fn the_twin_applies_only_signed_commands_after_the_vendor_controller_is_released
     .unwrap();
     let domain = 23;
     let options = TwinOptions { interface: "lo".into(), domain };
-    let mut twin = Go2Twin::new(&node, "go2", &options, domain, 500.0).unwrap();
+    let mut twin = Go2Twin::new(&node, "go2", &options, domain).unwrap();
     let participant =
         Participant::new(&DdsConfig { domain, interface: Some("lo".into()) }).unwrap();
     let mut writer = participant.writer::<LowCmd>(go2::LOWCMD_TOPIC).unwrap();

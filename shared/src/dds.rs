@@ -14,7 +14,7 @@
 //! loopback without multicast.
 
 use crate::cdr::{CdrError, CdrWriter, ENCAPSULATION_CDR_LE};
-use crate::msg::unitree_api::{Request, RequestHeader, RequestIdentity, Response};
+use crate::msg::unitree_api::{Request, RequestHeader, RequestIdentity, RequestPolicy, Response};
 use crate::msg::{Message, dds_type_name};
 use rustdds::mio1::{Events, Interest, Poll, Token};
 use rustdds::no_key::{Decode, DefaultDecoder, DeserializerAdapter, SerializerAdapter};
@@ -356,6 +356,24 @@ impl RpcClient {
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(1, |d| d.as_nanos() as i64);
         Ok(Self { service: service.into(), requests, responses, next_id })
+    }
+
+    /// Calls `api_id` with the JSON `parameter` without waiting: the request, with a fresh
+    /// identity, asks for no answer (`noreply`) and is written once. For a stream of calls in
+    /// which each supersedes the last (the sport service's Move at the command rate): a request
+    /// lost before the service matched, or on the way, is made good by the next.
+    pub fn send(&mut self, api_id: i64, parameter: &str) -> Result<(), DdsError> {
+        self.next_id += 1;
+        let request = Request {
+            header: RequestHeader {
+                identity: RequestIdentity { id: self.next_id, api_id },
+                policy: RequestPolicy { noreply: true, ..RequestPolicy::default() },
+                ..RequestHeader::default()
+            },
+            parameter: parameter.into(),
+            binary: Vec::new(),
+        };
+        self.requests.write(&request)
     }
 
     /// Calls `api_id` with the JSON `parameter`, waiting at most `timeout` for the answer; a

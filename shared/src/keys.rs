@@ -5,6 +5,9 @@
 //! `tandem/<team>/f/cmd_vel`, and `f` reports on `tandem/<team>/f/status`. The robot port (a
 //! simulated or real robot's sensors and motors, served to the program that controls it) is
 //! under `tandem/<team>/<robot>/robot/…`, and a simulation's clock is `tandem/<team>/clock`.
+//! A leader reports on keys of its own name: `tandem/<team>/<leader>/pose` is the pose and
+//! velocity of the robot it walks (its own Go2, `tandem-leader run --go2`), which its follower
+//! may read (the access control lets no one else put it).
 
 use std::fmt;
 
@@ -60,11 +63,15 @@ pub enum Topic {
     /// Robot port, leader → its vendor-controlled robot: a velocity for the robot's own
     /// controller (`geometry_msgs/TwistStamped`).
     VendorCmdVel,
+    /// Leader → follower, on the leader's own key (`tandem/<team>/<leader>/pose`): the pose of
+    /// the leader's robot in its odometry frame and its velocity in its base frame
+    /// (`nav_msgs/Odometry`, frame `odom`, child `base`, stamped on the leader's clock).
+    LeaderPose,
 }
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 13] = [
+    pub const ALL: [Topic; 14] = [
         Topic::CmdVel,
         Topic::Heartbeat,
         Topic::HeartbeatEcho,
@@ -78,6 +85,7 @@ impl Topic {
         Topic::Lidar,
         Topic::JointCommand,
         Topic::VendorCmdVel,
+        Topic::LeaderPose,
     ];
 
     /// The key's last chunks.
@@ -96,6 +104,7 @@ impl Topic {
             Topic::Lidar => "robot/lidar",
             Topic::JointCommand => "robot/joint_command",
             Topic::VendorCmdVel => "robot/vendor_cmd_vel",
+            Topic::LeaderPose => "pose",
         }
     }
 
@@ -154,6 +163,9 @@ mod tests {
             "tandem/blue/go2-a/robot/joint_states"
         );
         assert_eq!(keys.clock(), "tandem/blue/clock");
+        assert_eq!(keys.key("leader", Topic::LeaderPose).unwrap(), "tandem/blue/leader/pose");
+        // Telemetry: a pose that comes late is still worth recording.
+        assert!(!Topic::LeaderPose.is_command());
         // No two topics share a key.
         let mut suffixes: Vec<_> = Topic::ALL.iter().map(|t| t.suffix()).collect();
         suffixes.sort_unstable();

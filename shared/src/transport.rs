@@ -19,7 +19,7 @@
 //!
 //!   | from | to | keys |
 //!   |---|---|---|
-//!   | L | F | `cmd_vel`, `heartbeat` |
+//!   | L | F | `cmd_vel`, `heartbeat`; the leader's own `tandem/T/L/pose` (its robot's pose) |
 //!   | F | L | `heartbeat_echo`, `status`, `estimated_wrench`, `base_twist`, `gait_state`, `cbf_state` |
 //!   | B | F | `robot/joint_states`, `robot/imu`, `robot/lidar` |
 //!   | F | B | `robot/joint_command`, and the telemetry (`status` … `cbf_state`) |
@@ -230,6 +230,8 @@ impl Pairing {
         for topic in [Topic::CmdVel, Topic::Heartbeat] {
             add(leader, follower, keys.key(follower, topic)?);
         }
+        // On the leader's own key: the pose is about the leader's robot, not the follower's.
+        add(leader, follower, keys.key(leader, Topic::LeaderPose)?);
         for topic in std::iter::once(Topic::HeartbeatEcho).chain(TELEMETRY) {
             add(follower, leader, keys.key(follower, topic)?);
         }
@@ -931,5 +933,34 @@ mod tests {
         assert_eq!(senders("/clock"), ["sim"]);
         assert_eq!(senders("/robot/joint_command"), ["follower"]);
         assert_eq!(senders("/lead/robot/vendor_cmd_vel"), ["leader"]);
+        assert_eq!(senders("/leader/pose"), ["leader"]);
+    }
+
+    /// The leader's pose goes to its follower, on the leader's own key, and only the leader may
+    /// put it: the follower takes it from no other peer, and no other node may send it.
+    #[test]
+    fn only_the_leader_puts_its_pose_and_only_to_its_follower() {
+        let keys = TeamKeys::new("blue").unwrap();
+        for pairing in [pairing(), Pairing { bridge: None, drives: None, ..pairing() }] {
+            let flows = pairing.flows(&keys).unwrap();
+            let key = "tandem/blue/leader/pose";
+            let pose: Vec<&Flow> = flows.iter().filter(|f| f.key == key).collect();
+            assert_eq!(pose.len(), 1, "{pairing:?}");
+            assert_eq!((pose[0].from.as_str(), pose[0].to.as_str()), ("leader", "follower"));
+            let puts = |me: &str, direction| -> Vec<String> {
+                grants(me, &flows)
+                    .into_iter()
+                    .filter(|g| g.key == key && g.kind == Kind::Put && g.direction == direction)
+                    .map(|g| g.peer)
+                    .collect()
+            };
+            assert_eq!(puts("follower", Direction::Ingress), ["leader"]);
+            assert_eq!(puts("leader", Direction::Egress), ["follower"]);
+            assert!(
+                puts("sim", Direction::Egress).is_empty()
+                    && puts("sim", Direction::Ingress).is_empty()
+            );
+            assert!(puts("follower", Direction::Egress).is_empty());
+        }
     }
 }
