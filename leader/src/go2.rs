@@ -21,7 +21,10 @@
 
 use std::time::{Duration, Instant};
 use tandem_shared::command::VelocityCommand;
-use tandem_shared::dds::{DdsConfig, DdsError, Participant, Reader, RpcClient, RpcError};
+use tandem_shared::dds::{
+    DdsConfig, DdsError, Participant, Reader, RpcClient, RpcError, motion_switcher_mode,
+    sport_request,
+};
 use tandem_shared::go2;
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{
@@ -100,12 +103,12 @@ impl VendorGo2 {
         let fail = |call| call_failed(options, call);
         let mut switcher = RpcClient::new(&participant, go2::MOTION_SWITCHER_SERVICE)?;
         let check = "motion switcher CheckMode";
-        if active_mode(&mut switcher).map_err(fail(check))?.is_empty() {
+        if motion_switcher_mode(&mut switcher).map_err(fail(check))?.is_empty() {
             switcher
                 .call(go2::MOTION_SWITCHER_SELECT_MODE, r#"{"name":"normal"}"#, CALL_TIMEOUT)
                 .map_err(fail("motion switcher SelectMode normal"))?;
             let deadline = Instant::now() + SELECT_TIMEOUT;
-            while active_mode(&mut switcher).map_err(fail(check))?.is_empty() {
+            while motion_switcher_mode(&mut switcher).map_err(fail(check))?.is_empty() {
                 if Instant::now() >= deadline {
                     return Err(Go2Error::NoVendorMode { timeout_s: SELECT_TIMEOUT.as_secs_f64() });
                 }
@@ -172,25 +175,6 @@ impl Drop for VendorGo2 {
 fn call_failed(options: &Go2Options, call: &'static str) -> impl FnOnce(RpcError) -> Go2Error {
     let (interface, domain) = (options.interface.clone(), options.domain);
     move |source| Go2Error::Call { call, interface, domain, source }
-}
-
-/// The motion switcher's active mode, "" when none is.
-fn active_mode(switcher: &mut RpcClient) -> Result<String, RpcError> {
-    let response = switcher.call(go2::MOTION_SWITCHER_CHECK_MODE, "{}", CALL_TIMEOUT)?;
-    let data: serde_json::Value = serde_json::from_str(&response.data)
-        .map_err(|e| RpcError::Malformed(format!("CheckMode data {:?}: {e}", response.data)))?;
-    Ok(data.get("name").and_then(|name| name.as_str()).unwrap_or_default().to_owned())
-}
-
-/// The sport request for `command`: Move with the SDK's SportClient parameters (`x` forward
-/// [m/s], `y` leftward [m/s], `z` yaw rate [rad/s], in the robot's base frame), or StopMove for
-/// a command that is not finite, which is never sent.
-pub fn sport_request(command: VelocityCommand) -> (i64, String) {
-    if !command.is_finite() {
-        return (go2::SPORT_STOP_MOVE, "{}".to_owned());
-    }
-    let parameter = serde_json::json!({ "x": command.vx, "y": command.vy, "z": command.yaw_rate });
-    (go2::SPORT_MOVE, parameter.to_string())
 }
 
 /// The robot's state as odometry stamped `time_s` (the leader's clock, which its follower

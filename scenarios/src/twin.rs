@@ -27,7 +27,7 @@ use tandem_follower::config::FollowerConfig;
 use tandem_follower::port::{ControllerFailure, Telemetry};
 use tandem_follower::{Quadruped, Vector12};
 use tandem_shared::command::{JointCommand, VelocityCommand};
-use tandem_shared::dds::{DdsConfig, DdsError, Participant, Reader, Writer};
+use tandem_shared::dds::{DdsConfig, DdsError, Participant, Reader, Writer, sport_command};
 use tandem_shared::go2::{self, MODE_PASSIVE, POS_STOP_F, VEL_STOP_F};
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::sensor_msgs::PointCloud2;
@@ -512,20 +512,5 @@ impl Drop for SportTwin {
         if let Some(thread) = self.thread.take() {
             let _ = thread.join();
         }
-    }
-}
-
-/// The velocity a sport request asks for: Move's `{"x": vx, "y": vy, "z": yaw rate}` (the
-/// SDK's parameter names), StopMove's zero; `None` for another request or a bad parameter.
-pub fn sport_command(request: &Request) -> Option<VelocityCommand> {
-    match request.header.identity.api_id {
-        go2::SPORT_MOVE => {
-            let p: serde_json::Value = serde_json::from_str(&request.parameter).ok()?;
-            let axis = |name: &str| p.get(name).and_then(serde_json::Value::as_f64);
-            let command = VelocityCommand { vx: axis("x")?, vy: axis("y")?, yaw_rate: axis("z")? };
-            command.is_finite().then_some(command)
-        }
-        go2::SPORT_STOP_MOVE => Some(VelocityCommand::STOP),
-        _ => None,
     }
 }

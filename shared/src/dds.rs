@@ -14,6 +14,7 @@
 //! loopback without multicast.
 
 use crate::cdr::{CdrError, CdrWriter, ENCAPSULATION_CDR_LE};
+use crate::command::VelocityCommand;
 use crate::msg::unitree_api::{Request, RequestHeader, RequestIdentity, RequestPolicy, Response};
 use crate::msg::{Message, dds_type_name};
 use rustdds::mio1::{Events, Interest, Poll, Token};
@@ -424,5 +425,68 @@ impl RpcClient {
             }
             return Ok(response);
         }
+    }
+}
+
+/// How long a service call made by these helpers waits for its answer.
+pub const CALL_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// The motion switcher's active mode, `""` when none is (the vendor controller released):
+/// CheckMode's `name`.
+pub fn motion_switcher_mode(switcher: &mut RpcClient) -> Result<String, RpcError> {
+    let response = switcher.call(crate::go2::MOTION_SWITCHER_CHECK_MODE, "{}", CALL_TIMEOUT)?;
+    let data: serde_json::Value = serde_json::from_str(&response.data)
+        .map_err(|e| RpcError::Malformed(format!("CheckMode data {:?}: {e}", response.data)))?;
+    Ok(data.get("name").and_then(|name| name.as_str()).unwrap_or_default().to_owned())
+}
+
+/// The sport request for `command`: Move with the SDK's SportClient parameters (`x` forward
+/// [m/s], `y` leftward [m/s], `z` yaw rate [rad/s], in the robot's base frame), or StopMove for
+/// a command that is not finite, which is never sent.
+pub fn sport_request(command: VelocityCommand) -> (i64, String) {
+    if !command.is_finite() {
+        return (crate::go2::SPORT_STOP_MOVE, "{}".to_owned());
+    }
+    let parameter = serde_json::json!({ "x": command.vx, "y": command.vy, "z": command.yaw_rate });
+    (crate::go2::SPORT_MOVE, parameter.to_string())
+}
+
+/// The velocity a sport request asks for, as the robot reads it: Move's `x`, `y`, `z`,
+/// StopMove's zero; `None` for another request, or a Move whose parameter is not three finite
+/// numbers.
+pub fn sport_command(request: &Request) -> Option<VelocityCommand> {
+    match request.header.identity.api_id {
+        crate::go2::SPORT_MOVE => {
+            let p: serde_json::Value = serde_json::from_str(&request.parameter).ok()?;
+            let axis = |name: &str| p.get(name).and_then(serde_json::Value::as_f64);
+            let command = VelocityCommand { vx: axis("x")?, vy: axis("y")?, yaw_rate: axis("z")? };
+            command.is_finite().then_some(command)
+        }
+        crate::go2::SPORT_STOP_MOVE => Some(VelocityCommand::STOP),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::unitree_api::RequestHeader;
+
+    fn request(api_id: i64, parameter: &str) -> Request {
+        let mut header = RequestHeader::default();
+        header.identity.api_id = api_id;
+        Request { header, parameter: parameter.into(), binary: Vec::new() }
+    }
+
+    #[test]
+    fn a_move_reads_back_as_the_velocity_it_was_made_from() {
+        let command = VelocityCommand { vx: 0.4, vy: -0.1, yaw_rate: 0.25 };
+        let (api_id, parameter) = sport_request(command);
+        assert_eq!(api_id, crate::go2::SPORT_MOVE);
+        assert_eq!(sport_command(&request(api_id, &parameter)), Some(command));
+        let stop = sport_request(VelocityCommand { vx: f64::NAN, ..command });
+        assert_eq!(sport_command(&request(stop.0, &stop.1)), Some(VelocityCommand::STOP));
+        assert_eq!(sport_command(&request(crate::go2::SPORT_MOVE, r#"{"x":1}"#)), None);
+        assert_eq!(sport_command(&request(crate::go2::SPORT_DAMP, "{}")), None);
     }
 }

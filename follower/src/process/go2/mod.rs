@@ -39,7 +39,9 @@ use std::sync::{Arc, Mutex, OnceLock};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use tandem_shared::command::JointCommand;
-use tandem_shared::dds::{DdsConfig, DdsError, Participant, Reader, RpcClient, RpcError, Writer};
+use tandem_shared::dds::{
+    DdsConfig, DdsError, Participant, Reader, RpcClient, RpcError, Writer, motion_switcher_mode,
+};
 use tandem_shared::go2::{self, RemoteButtons};
 use tandem_shared::msg::sensor_msgs::PointCloud2;
 use tandem_shared::msg::unitree_go::{LowCmd, LowState, WirelessController};
@@ -608,7 +610,7 @@ fn release_vendor_controller(participant: &Participant, timeout: Duration) -> Re
     let deadline = Instant::now() + timeout;
     let fail = |e: RpcError| Go2Error::MotionSwitcher(e.to_string());
     loop {
-        let mode = active_mode(&mut switcher).map_err(fail)?;
+        let mode = motion_switcher_mode(&mut switcher).map_err(fail)?;
         if mode.is_empty() {
             return Ok(());
         }
@@ -618,14 +620,6 @@ fn release_vendor_controller(participant: &Participant, timeout: Duration) -> Re
         switcher.call(go2::MOTION_SWITCHER_RELEASE_MODE, "{}", RPC_TIMEOUT).map_err(fail)?;
         std::thread::sleep(Duration::from_millis(500));
     }
-}
-
-/// The motion switcher's active mode ("" when released).
-pub fn active_mode(switcher: &mut RpcClient) -> Result<String, RpcError> {
-    let response = switcher.call(go2::MOTION_SWITCHER_CHECK_MODE, "{}", RPC_TIMEOUT)?;
-    let data: serde_json::Value = serde_json::from_str(&response.data)
-        .map_err(|e| RpcError::Malformed(format!("CheckMode data {:?}: {e}", response.data)))?;
-    Ok(data.get("name").and_then(|n| n.as_str()).unwrap_or_default().to_string())
 }
 
 /// Gives the robot back to its vendor controller (`tandem-follower go2-vendor`): only with the
@@ -659,7 +653,7 @@ pub fn restore_vendor_controller(options: &Go2Options, params: &Go2Params) -> Re
     let fail = |e: RpcError| Go2Error::MotionSwitcher(e.to_string());
     let deadline = Instant::now() + timeout;
     loop {
-        let mode = active_mode(&mut switcher).map_err(fail)?;
+        let mode = motion_switcher_mode(&mut switcher).map_err(fail)?;
         if !mode.is_empty() {
             return Ok(());
         }
