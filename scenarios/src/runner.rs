@@ -267,9 +267,9 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         robots.push(robot);
     }
     let mut rod = RodRun::new(scenario, sim.as_ref(), &mut log)?;
-    if twin {
-        engage(&mut robots, sim.as_mut(), &mut rod, dt)?;
-    }
+    // The physics steps before the scenario's clock, which the motors' latency lines go on
+    // counting from (0 unless a twin's followers engage).
+    let engage_steps = if twin { engage(&mut robots, sim.as_mut(), &mut rod, dt)? } else { 0 };
     let mut clearance = Clearance::new(world, rod.person_direction());
     let mut configs: Vec<Configuration> =
         (0..robots.len()).map(|i| sim.robot_state(i).config).collect();
@@ -298,7 +298,7 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
                 robot.control(t, &state)?;
                 log.command(&robot.channels, t, &robot.command)?;
             }
-            robot.port.actuate(sim.as_mut(), &state, step, &robot.command);
+            robot.port.actuate(sim.as_mut(), &state, engage_steps + step, &robot.command);
             robot.external_force = Vector3::zeros();
             robot.external_torque = Vector3::zeros();
         }
@@ -437,12 +437,13 @@ const HOLD_KD: f64 = 5.0;
 /// Runs the robots before the scenario's clock starts, until every controller has taken its
 /// robot over ([`Controller::ready`]): a twin's follower process releases the vendor
 /// controller and stands its robot up. Nothing is logged or measured; the clock stays at 0.
+/// Returns the physics steps it ran.
 fn engage(
     robots: &mut [RobotRun],
     sim: &mut dyn Simulator,
     rod: &mut RodRun,
     dt: f64,
-) -> Result<(), RunError> {
+) -> Result<u64, RunError> {
     let deadline = Instant::now() + crate::remote::STARTUP_TIMEOUT;
     // The others (a vendor-controlled leader robot) hold their initial pose meanwhile, as a
     // robot held still by its own controller: theirs start with the scenario's clock.
@@ -488,7 +489,7 @@ fn engage(
             robot.port.sample_imu();
         }
     }
-    Ok(())
+    Ok(step)
 }
 
 impl RobotRun {

@@ -76,7 +76,10 @@ pub enum DdsError {
 pub struct DdsConfig {
     /// The domain: 0 on a real Go2, 1 for a simulated one.
     pub domain: u16,
-    /// The one network interface to use (its IPv4 addresses), or every interface.
+    /// The one network interface to use, or every interface. RustDDS then multicasts,
+    /// and tells its peers to reach it, only on that interface's IPv4 addresses; its unicast
+    /// sockets still listen on every address (no peer learns of the others), and the kernel
+    /// routes what it sends to a peer.
     pub interface: Option<String>,
 }
 
