@@ -247,7 +247,8 @@ pub struct Writer<M> {
 }
 
 impl<M: Message> Writer<M> {
-    /// Encodes and writes one sample.
+    /// Encodes and writes one sample. The encoding reuses one buffer; the sample RustDDS keeps
+    /// (until a reliable reader has it) is a copy of its own, the one allocation per write.
     pub fn write(&mut self, message: &M) -> Result<(), DdsError> {
         self.buffer.clear();
         message.write(&mut self.buffer);
