@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 use tandem_scenarios::distributed::{DistributedOptions, program};
 use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::Scenario;
+use tandem_scenarios::summary::Summary;
 use tandem_scenarios::twin::{Go2Twin, MotionSwitcher, TwinCounts, TwinOptions, joint_command};
 use tandem_shared::dds::{DdsConfig, Participant};
 use tandem_shared::go2;
@@ -34,45 +35,18 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
-#[test]
-fn the_follower_binary_stands_and_trots_the_go2_twin() {
+/// Runs the shipped scenario `case` on the Go2 twin, as team `team` from DDS domain `domain`;
+/// its summary and the follower's and the leader's logs.
+fn run_on_twin(case: &str, team: &str, domain: u16) -> (Summary, String) {
     let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
-    let scenario = Scenario::from_file(&cases.join("walk-forward.toml")).unwrap();
+    let scenario = Scenario::from_file(&cases.join(format!("{case}.toml"))).unwrap();
     let distributed = DistributedOptions {
-        team: "go2-twin".into(),
+        team: team.into(),
         base_port: free_port_pair(),
-        go2_dds: Some(TwinOptions { interface: "lo".into(), domain: 21 }),
+        go2_dds: Some(TwinOptions { interface: "lo".into(), domain }),
         ..DistributedOptions::default()
     };
-    let out = temp_dir("walk");
-    let options = RunOptions {
-        backend: Backend::Rapier,
-        seed: None,
-        out_dir: out.clone(),
-        progress: false,
-        distributed: Some(distributed),
-    };
-    let summary = runner::run(&scenario, &options).unwrap();
-    let log = std::fs::read_to_string(out.join("go2.tandem-follower.log")).unwrap_or_default();
-    assert!(!summary.fell, "the robot fell; follower log:\n{log}");
-    assert!(summary.passed, "{:#?}\nfollower log:\n{log}", summary.criteria);
-    // It walked under tandem's controller, not the stand-up's PD alone.
-    assert!(log.contains("0 fallbacks"), "{log}");
-    let ticks = summary.controllers.get("go2").map_or(0, |c| c.ticks);
-    assert!(ticks > 4000, "{ticks} controller ticks in 10 s at 500 Hz");
-}
-
-#[test]
-fn a_leader_go2_in_sport_mode_leads_the_follower_go2_over_the_rod() {
-    let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
-    let scenario = Scenario::from_file(&cases.join("robot-robot-carry.toml")).unwrap();
-    let distributed = DistributedOptions {
-        team: "go2-pair".into(),
-        base_port: free_port_pair(),
-        go2_dds: Some(TwinOptions { interface: "lo".into(), domain: 27 }),
-        ..DistributedOptions::default()
-    };
-    let out = temp_dir("pair");
+    let out = temp_dir(team);
     let options = RunOptions {
         backend: Backend::Rapier,
         seed: None,
@@ -83,7 +57,24 @@ fn a_leader_go2_in_sport_mode_leads_the_follower_go2_over_the_rod() {
     let summary = runner::run(&scenario, &options).unwrap();
     let logs = ["go2.tandem-follower.log", "go2.tandem-leader.log"]
         .map(|name| std::fs::read_to_string(out.join(name)).unwrap_or_default());
-    assert!(summary.passed, "{:#?}\nlogs:\n{}", summary.criteria, logs.join("\n"));
+    (summary, logs.join("\n"))
+}
+
+#[test]
+fn the_follower_binary_stands_and_trots_the_go2_twin() {
+    let (summary, logs) = run_on_twin("walk-forward", "go2-twin", 21);
+    assert!(!summary.fell, "the robot fell; logs:\n{logs}");
+    assert!(summary.passed, "{:#?}\nlogs:\n{logs}", summary.criteria);
+    // It walked under tandem's controller, not the stand-up's PD alone.
+    assert!(logs.contains("0 fallbacks"), "{logs}");
+    let ticks = summary.controllers.get("go2").map_or(0, |c| c.ticks);
+    assert!(ticks > 4000, "{ticks} controller ticks in 10 s at 500 Hz");
+}
+
+#[test]
+fn a_leader_go2_in_sport_mode_leads_the_follower_go2_over_the_rod() {
+    let (summary, logs) = run_on_twin("robot-robot-carry", "go2-pair", 27);
+    assert!(summary.passed, "{:#?}\nlogs:\n{logs}", summary.criteria);
     // The leader robot walked under its vendor controller on the leader's Move requests.
     let drift = summary.metrics.get("lead.base_drift_m").copied().flatten();
     assert!(drift.is_some_and(|d| d > 1.2), "{drift:?}");

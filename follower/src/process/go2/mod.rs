@@ -158,8 +158,6 @@ struct Shared {
     stop: AtomicBool,
     chord: RemoteButtons,
     dropped: AtomicU64,
-    bad_crc: AtomicU64,
-    damping_sent: AtomicU64,
 }
 
 impl Shared {
@@ -189,9 +187,8 @@ impl Shared {
 
     fn write_damping(&self) {
         let mut writer = self.writer.lock().unwrap_or_else(|e| e.into_inner());
-        if writer.write(&self.damping).is_ok() {
-            self.damping_sent.fetch_add(1, Ordering::Relaxed);
-        }
+        // A failed write is tried again by the watchdog's stream, every 2 ms.
+        let _ = writer.write(&self.damping);
     }
 
     fn remote(&self, buttons: RemoteButtons) {
@@ -199,6 +196,16 @@ impl Shared {
             self.trip(Trip::EmergencyStop);
         }
     }
+}
+
+/// What a move of [`Go2Robot::move_to`] is.
+#[derive(Clone, Copy)]
+enum Move<'a> {
+    /// Standing up: guarded, and interrupted when the flag is set.
+    StandUp(&'a AtomicBool),
+    /// Lying down at the end: the guards and limits are what may have ended the run, so it
+    /// goes on past them, and nothing interrupts it.
+    LieDown,
 }
 
 /// A sensor set and the battery's state of charge with it [%].
@@ -249,8 +256,6 @@ impl Go2Robot {
             stop: AtomicBool::new(false),
             chord,
             dropped: AtomicU64::new(0),
-            bad_crc: AtomicU64::new(0),
-            damping_sent: AtomicU64::new(0),
         });
         let (sender, states) = std::sync::mpsc::sync_channel(STATE_QUEUE);
         let clouds = Arc::new(CloudSlot::default());
@@ -307,40 +312,34 @@ impl Go2Robot {
             timeout_s: self.params.engage_timeout_s,
         })?;
         release_vendor_controller(&self.participant, timeout)?;
-        let q0 = first.0.joints.position;
-        if !options.hung && !self.params.is_lying(&q0) {
-            let pose = self.params.lying_pose();
-            let j = (0..JOINT_COUNT)
-                .max_by(|&a, &b| (q0[a] - pose[a]).abs().total_cmp(&(q0[b] - pose[b]).abs()))
-                .unwrap_or(0);
-            return Err(Go2Error::NotLying {
-                joint: tandem_shared::robot::JOINT_NAMES[j],
-                angle_rad: q0[j],
-                lying_rad: pose[j],
-                tolerance_rad: self.params.lying_tolerance_rad,
-            });
+        if !options.hung {
+            check_lying(&self.params, &first.0.joints.position)?;
         }
         let stand = model.keyframe("stand").ok_or(Go2Error::NoStandPose)?;
         let target: [f64; JOINT_COUNT] = std::array::from_fn(|j| stand.qpos[7 + j]);
         self.standing = true;
-        self.move_to(&target, self.params.stand_up_s, Some(shutdown))
+        self.move_to(&target, self.params.stand_up_s, Move::StandUp(shutdown))
     }
 
     /// Moves the joints from where they are to `target` over `duration_s` with the pose gains,
-    /// one command per sensor set; `shutdown` set interrupts it.
+    /// one command per sensor set ([`Move`] says what may stop it).
     fn move_to(
         &mut self,
         target: &[f64; JOINT_COUNT],
         duration_s: f64,
-        shutdown: Option<&AtomicBool>,
+        kind: Move<'_>,
     ) -> Result<(), Go2Error> {
         let mut from = None;
         let mut start_s = 0.0;
         loop {
-            if shutdown.is_some_and(|s| s.load(Ordering::Relaxed)) {
-                return Err(Go2Error::Interrupted);
-            }
-            let Some(sensors) = self.next_state(Duration::from_millis(100))? else {
+            let guarded = match kind {
+                Move::StandUp(shutdown) if shutdown.load(Ordering::Relaxed) => {
+                    return Err(Go2Error::Interrupted);
+                }
+                Move::StandUp(_) => true,
+                Move::LieDown => false,
+            };
+            let Some(sensors) = self.next_state(Duration::from_millis(100), guarded)? else {
                 continue;
             };
             let from = from.get_or_insert_with(|| {
@@ -362,8 +361,13 @@ impl Go2Robot {
         }
     }
 
-    /// The next sensor set from the state thread, checked against the guards and limits.
-    fn next_state(&mut self, timeout: Duration) -> Result<Option<Sensors>, Go2Error> {
+    /// The next sensor set from the state thread, checked against the guards and limits when
+    /// `guarded`.
+    fn next_state(
+        &mut self,
+        timeout: Duration,
+        guarded: bool,
+    ) -> Result<Option<Sensors>, Go2Error> {
         if let Some(trip) = self.shared.trip.get() {
             return Err(Go2Error::Tripped(*trip));
         }
@@ -377,6 +381,10 @@ impl Go2Robot {
             }
         };
         let p = &self.params;
+        if !guarded {
+            self.last = Some(sensors);
+            return Ok(Some(sensors));
+        }
         if let Err(guard) = self.limits.check_readings(
             &sensors.joints,
             p.joint_limit_margin_rad,
@@ -402,24 +410,13 @@ impl Go2Robot {
         }
         self.shared.write(&self.command)
     }
-
-    /// Damping commands the port has sent (the watchdog's, the emergency stop's, the end's).
-    pub fn damping_sent(&self) -> u64 {
-        self.shared.damping_sent.load(Ordering::Relaxed)
-    }
-
-    /// `LowState`s whose CRC did not match (still used: the robot's simulator does not sign
-    /// them).
-    pub fn bad_crc(&self) -> u64 {
-        self.shared.bad_crc.load(Ordering::Relaxed)
-    }
 }
 
 impl RobotPort for Go2Robot {
     type Error = Go2Error;
 
     fn next(&mut self, timeout: Duration) -> Result<Option<Sensors>, Go2Error> {
-        self.next_state(timeout)
+        self.next_state(timeout, true)
     }
 
     fn cloud(&mut self) -> Option<Cloud> {
@@ -437,16 +434,7 @@ impl RobotPort for Go2Robot {
         let mut result = Ok(());
         if self.standing && self.shared.trip.get().is_none() {
             let lying = self.params.lying_pose();
-            // Guards and limits are what may have ended the run: lying down goes on past them.
-            let (margin, factor) =
-                (self.params.joint_limit_margin_rad, self.params.velocity_limit_factor);
-            self.params.joint_limit_margin_rad = f64::INFINITY;
-            self.params.velocity_limit_factor = f64::INFINITY;
-            self.params.battery_min_percent = -1.0;
-            self.params.motor_temperature_max_c = f64::INFINITY;
-            result = self.move_to(&lying, self.params.lie_down_s, None);
-            (self.params.joint_limit_margin_rad, self.params.velocity_limit_factor) =
-                (margin, factor);
+            result = self.move_to(&lying, self.params.lie_down_s, Move::LieDown);
         }
         self.standing = false;
         self.shared.trip(Trip::Ended);
@@ -486,7 +474,8 @@ fn spawn(name: &str, body: impl FnOnce() + Send + 'static) -> Result<JoinHandle<
         .map_err(|e| Go2Error::Dds(DdsError::Thread(e.to_string())))
 }
 
-/// Takes each `LowState`: stamps it, watches the remote's chord, hands it on.
+/// Takes each `LowState`: stamps it, watches the remote's chord, hands it on. Its CRC is not
+/// checked: the vendor's own simulator does not sign it.
 fn state_thread(
     shared: &Arc<Shared>,
     mut reader: Reader<LowState>,
@@ -505,9 +494,6 @@ fn state_thread(
                 Ordering::AcqRel,
                 Ordering::Relaxed,
             );
-            if !state.crc_ok() {
-                shared.bad_crc.fetch_add(1, Ordering::Relaxed);
-            }
             shared.remote(RemoteButtons::from_wireless_remote(&state.wireless_remote));
             let sensors = convert::sensors(&state, now_ns as f64 * 1e-9);
             if sender.try_send((sensors, f64::from(state.bms_state.soc))).is_err() {
@@ -581,6 +567,23 @@ fn watchdog_thread(shared: &Arc<Shared>, timeout_s: f64) -> impl FnOnce() + Send
     }
 }
 
+/// `Ok` when the joints `q` lie ([`Go2Params::is_lying`]); else the error names the joint
+/// furthest from the lying pose.
+fn check_lying(params: &Go2Params, q: &[f64; JOINT_COUNT]) -> Result<(), Go2Error> {
+    if params.is_lying(q) {
+        return Ok(());
+    }
+    let pose = params.lying_pose();
+    let off = |j: usize| (q[j] - pose[j]).abs();
+    let j = (0..JOINT_COUNT).max_by(|&a, &b| off(a).total_cmp(&off(b))).unwrap_or(0);
+    Err(Go2Error::NotLying {
+        joint: tandem_shared::robot::JOINT_NAMES[j],
+        angle_rad: q[j],
+        lying_rad: pose[j],
+        tolerance_rad: params.lying_tolerance_rad,
+    })
+}
+
 /// The watchdog's verdict at `now_ns`: `rt/lowstate` silent since `last_state_ns`, or the
 /// state that arrived at `unanswered_ns` (0: none) still unanswered, for longer than
 /// `timeout_ns`. Only once `commanding`: before, the robot is the vendor's, or lies passive.
@@ -637,17 +640,8 @@ pub fn restore_vendor_controller(options: &Go2Options, params: &Go2Params) -> Re
         domain: options.domain,
         timeout_s: params.engage_timeout_s,
     })?;
-    let q = convert::sensors(&state, 0.0).joints.position;
-    if !options.hung && !params.is_lying(&q) {
-        let pose = params.lying_pose();
-        let j = (0..JOINT_COUNT).find(|&j| (q[j] - pose[j]).abs() > params.lying_tolerance_rad);
-        let j = j.unwrap_or(0);
-        return Err(Go2Error::NotLying {
-            joint: tandem_shared::robot::JOINT_NAMES[j],
-            angle_rad: q[j],
-            lying_rad: pose[j],
-            tolerance_rad: params.lying_tolerance_rad,
-        });
+    if !options.hung {
+        check_lying(params, &convert::sensors(&state, 0.0).joints.position)?;
     }
     let mut switcher = RpcClient::new(&participant, go2::MOTION_SWITCHER_SERVICE)?;
     let fail = |e: RpcError| Go2Error::MotionSwitcher(e.to_string());
