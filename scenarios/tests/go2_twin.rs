@@ -18,6 +18,15 @@ use tandem_shared::dds::{DdsConfig, Participant};
 use tandem_shared::go2;
 use tandem_shared::msg::unitree_go::{LowCmd, LowState};
 
+/// One test at a time: each runs a follower process (and most a simulation) at the robot's
+/// 500 Hz of wall time, and several side by side on a 2-core machine stalled a follower past
+/// even the tests' 50 ms watchdog.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 fn free_port_pair() -> u16 {
     loop {
         let first = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
@@ -62,6 +71,7 @@ fn run_on_twin(case: &str, team: &str, domain: u16) -> (Summary, String) {
 
 #[test]
 fn the_follower_binary_stands_and_trots_the_go2_twin() {
+    let _serial = one_at_a_time();
     let (summary, logs) = run_on_twin("walk-forward", "go2-twin", 21);
     assert!(!summary.fell, "the robot fell; logs:\n{logs}");
     assert!(summary.passed, "{:#?}\nlogs:\n{logs}", summary.criteria);
@@ -73,6 +83,7 @@ fn the_follower_binary_stands_and_trots_the_go2_twin() {
 
 #[test]
 fn a_leader_go2_in_sport_mode_leads_the_follower_go2_over_the_rod() {
+    let _serial = one_at_a_time();
     let (summary, logs) = run_on_twin("robot-robot-carry", "go2-pair", 27);
     assert!(summary.passed, "{:#?}\nlogs:\n{logs}", summary.criteria);
     // The leader robot walked under its vendor controller on the leader's Move requests.
@@ -231,6 +242,7 @@ fn damping() -> LowCmd {
 
 #[test]
 fn the_watchdog_damps_when_the_twin_stops() {
+    let _serial = one_at_a_time();
     // 50 ms unless asked (TANDEM_WATCHDOG_S=0.008 measures a real robot's setting): a test
     // machine shared with other tests must not trip it before the twin stops.
     let watchdog_s: f64 =
@@ -262,6 +274,7 @@ fn the_watchdog_damps_when_the_twin_stops() {
 
 #[test]
 fn the_remotes_chord_damps_at_once() {
+    let _serial = one_at_a_time();
     let mut robot = FollowerOnDds::start("go2-estop", 25, 0.05);
     robot.serve_until_controlled();
     // L2 alone does nothing; L2 and B together damp (bit 5 of byte 2, bit 1 of byte 3).
@@ -287,6 +300,7 @@ fn the_remotes_chord_damps_at_once() {
 
 #[test]
 fn a_low_battery_lies_the_robot_down_before_the_damping() {
+    let _serial = one_at_a_time();
     let mut robot = FollowerOnDds::start("go2-battery", 26, 0.05);
     robot.serve_until_controlled();
     robot.twin.state.bms_state.soc = 15;
@@ -329,6 +343,7 @@ fn until_taken(
 
 #[test]
 fn the_twin_applies_only_signed_commands_after_the_vendor_controller_is_released() {
+    let _serial = one_at_a_time();
     use tandem_shared::dds::RpcClient;
     use tandem_shared::transport::{Node, TransportConfig};
     let node = Node::open(&TransportConfig {
@@ -377,6 +392,7 @@ fn the_twin_applies_only_signed_commands_after_the_vendor_controller_is_released
 
 #[test]
 fn the_vendor_controller_comes_back_only_to_a_lying_robot() {
+    let _serial = one_at_a_time();
     use tandem_shared::dds::RpcClient;
     let domain = 24;
     let participant =
