@@ -26,6 +26,9 @@ impl ForceProfile {
                     Vector3::zeros()
                 }
             }
+            ForceProfile::Push { .. } => {
+                unreachable!("Scenario::validate turns every push into an impulse")
+            }
             ForceProfile::Sine { amplitude_n, frequency_hz, phase_rad, start_s } => {
                 if t < *start_s {
                     return Vector3::zeros();

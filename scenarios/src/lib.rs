@@ -23,6 +23,7 @@ pub mod metrics;
 pub mod mjcf_world;
 #[cfg(feature = "mujoco")]
 pub mod mujoco_backend;
+pub mod overrides;
 pub mod plots;
 pub mod random;
 pub mod rapier_backend;
@@ -34,6 +35,7 @@ pub mod sensors;
 pub mod sim;
 pub mod sim_robot;
 pub mod summary;
+pub mod sweep;
 pub mod team;
 pub mod tracking;
 pub mod twin;

@@ -3,10 +3,13 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 use tandem_scenarios::catalog;
 use tandem_scenarios::distributed::DistributedOptions;
+use tandem_scenarios::overrides::Assignment;
 use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::Scenario;
+use tandem_scenarios::sweep::{self, SweepOptions, results::Shard};
 use tandem_scenarios::twin::TwinOptions;
 
 #[derive(Parser)]
@@ -20,6 +23,15 @@ struct Cli {
 enum BackendArg {
     Rapier,
     Mujoco,
+}
+
+impl BackendArg {
+    fn name(self) -> &'static str {
+        match self {
+            BackendArg::Rapier => "rapier",
+            BackendArg::Mujoco => "mujoco",
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -38,6 +50,10 @@ enum Command {
         /// Random seed (default: the scenario's).
         #[arg(long)]
         seed: Option<u64>,
+        /// Change a key of the file, `KEY=VALUE` with a TOML value (repeatable), e.g.
+        /// `physics.friction=0.5`, `force[0].at_s=3.1`, `robot[0].controller.config.gait.period_s=0.28`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<Assignment>,
         /// Run each follower as a `tandem-follower run` process and its scripted leader as
         /// `tandem-leader run`, over Zenoh on loopback, the simulator serving the robots.
         #[arg(long)]
@@ -64,6 +80,46 @@ enum Command {
         /// With --go2-dds: the first follower's DDS domain (each further one takes the next).
         #[arg(long, default_value_t = 1, requires = "go2_dds")]
         domain: u16,
+    },
+    /// Run a scenario's `[sweep]`: N randomized trials, each its own process, J at a time;
+    /// writes OUT/trials.jsonl as trials end, then OUT/summary.json and OUT/report.html. Run
+    /// again on the same OUT, it goes on where it stopped. Exit 0 done (whatever the trials'
+    /// outcomes), 2 bad input, 3 could not run, 130 stopped by a signal.
+    Sweep {
+        /// The scenario file with a `[sweep]` table.
+        file: PathBuf,
+        /// Trials in the whole sweep (default the table's `trials`).
+        #[arg(long)]
+        trials: Option<u64>,
+        /// The sweep's seed: trial i's parameters depend only on it and i.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// The sweep's folder (this shard's, when sharded).
+        #[arg(long)]
+        out: PathBuf,
+        /// Trials run at once (default: the machine's cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run only shard I of K (trials with i mod K = I); default the environment's
+        /// TANDEM_SHARD, else the whole sweep.
+        #[arg(long, value_name = "I/K")]
+        shard: Option<Shard>,
+        /// Physics backend.
+        #[arg(long, value_enum, default_value = "rapier")]
+        backend: BackendArg,
+        /// A trial's wall-clock limit [s] (default the table's `timeout_s`).
+        #[arg(long)]
+        timeout_s: Option<f64>,
+    },
+    /// Join the folders of a sweep's shards into one (OUT/trials.jsonl in trial order, and the
+    /// report); refuses folders of different sweeps. Exit 0, 2 bad input, 3 could not write.
+    SweepMerge {
+        /// The shards' folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where the merged sweep goes.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Check a scenario file without running it.
     Validate {
@@ -105,6 +161,7 @@ fn main() -> ExitCode {
             out,
             backend,
             seed,
+            set,
             distributed,
             wait,
             base_port,
@@ -113,7 +170,7 @@ fn main() -> ExitCode {
             iface,
             domain,
         } => {
-            let scenario = match Scenario::from_file(&file) {
+            let scenario = match Scenario::from_file_with(&file, &set) {
                 Ok(s) => s,
                 Err(e) => return fail(2, &e),
             };
@@ -156,6 +213,57 @@ fn main() -> ExitCode {
                 Err(e) => fail(e.exit_code(), &e),
             }
         }
+        Command::Sweep { file, trials, seed, out, jobs, shard, backend, timeout_s } => {
+            let shard = match shard
+                .map(Ok)
+                .or_else(|| std::env::var("TANDEM_SHARD").ok().map(|s| s.parse::<Shard>()))
+            {
+                None => Shard::WHOLE,
+                Some(Ok(shard)) => shard,
+                Some(Err(e)) => return fail(2, &format!("TANDEM_SHARD: {e}")),
+            };
+            let timeout = match timeout_s {
+                Some(t) if !(t.is_finite() && t > 0.0) => {
+                    return fail(2, &format!("--timeout-s {t}: expected a time > 0"));
+                }
+                t => t.map(Duration::from_secs_f64),
+            };
+            let runner = match std::env::current_exe() {
+                Ok(path) => path,
+                Err(e) => return fail(3, &format!("cannot find this executable: {e}")),
+            };
+            let options = SweepOptions {
+                file,
+                trials,
+                seed,
+                out,
+                jobs: jobs.unwrap_or_else(|| {
+                    std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+                }),
+                shard,
+                backend: backend.name().to_string(),
+                timeout,
+                runner,
+                progress: true,
+            };
+            match sweep::run_sweep(&options) {
+                Ok(summary) => {
+                    print_sweep(&summary, &options.out);
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(e.exit_code(), &e),
+            }
+        }
+        Command::SweepMerge { dirs, out } => match sweep::merge(&dirs, &out) {
+            Ok((summary, missing)) => {
+                if !missing.is_empty() {
+                    eprintln!("warning: no folder for shard(s) {missing:?}");
+                }
+                print_sweep(&summary, &out);
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(e.exit_code(), &e),
+        },
         Command::Validate { file } => match Scenario::from_file(&file) {
             Ok(s) => {
                 println!(
@@ -211,6 +319,23 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// The sweep's headline: trials, falls with their interval, and where the report is.
+fn print_sweep(summary: &sweep::report::SweepSummary, out: &std::path::Path) {
+    let [low, high] = summary.fall_rate_wilson95;
+    println!(
+        "{}: {} of {} trials recorded, {} fell ({:.2} %, 95 % interval {:.2}-{:.2} %), {} passed; report: {}",
+        summary.scenario,
+        summary.recorded,
+        summary.trials,
+        summary.falls,
+        100.0 * summary.fall_rate,
+        100.0 * low,
+        100.0 * high,
+        summary.passed,
+        out.join("report.html").display()
+    );
 }
 
 fn fail(code: u8, error: &dyn std::fmt::Display) -> ExitCode {

@@ -89,6 +89,9 @@ pub struct Scenario {
     /// Whether a fall is the expected outcome (then a fall does not fail the run).
     #[serde(default)]
     pub expect_fall: bool,
+    /// What `tandem-scenarios sweep` draws for each trial; a single run ignores it.
+    #[serde(default)]
+    pub sweep: Option<crate::sweep::SweepSpec>,
     /// The file this came from (set by [`Scenario::from_file`]).
     #[serde(skip)]
     pub file: PathBuf,
@@ -500,6 +503,20 @@ pub enum ForceProfile {
         #[serde(default)]
         every_s: Option<f64>,
     },
+    /// A horizontal push that changes the robot's speed by `speed_mps` along the world azimuth
+    /// `direction_deg` (0 along +x, 90 along +y): the impulse m·Δv, m the robot's mass with its
+    /// payloads, over `duration_s`. [`Scenario::validate`] turns it into that `impulse`.
+    Push {
+        /// The speed change Δv [m/s].
+        speed_mps: f64,
+        /// Its direction in the world's horizontal plane [deg].
+        direction_deg: f64,
+        /// When it starts [s].
+        at_s: f64,
+        /// Push duration [s].
+        #[serde(default = "default_push_duration")]
+        duration_s: f64,
+    },
     /// `amplitude · sin(2π f t + φ)` along `amplitude_n`.
     Sine {
         /// Amplitude vector [N].
@@ -559,6 +576,37 @@ impl Scenario {
         Self::parse(&text, path)
     }
 
+    /// Reads a scenario file with keys changed by `assignments` (`--set`, a sweep's trial), then
+    /// parses and validates the result; an assignment that cannot be made is named.
+    pub fn from_file_with(
+        path: &Path,
+        assignments: &[crate::overrides::Assignment],
+    ) -> Result<ValidScenario, ScenarioError> {
+        if assignments.is_empty() {
+            return Self::from_file(path);
+        }
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ScenarioError::Io { path: name.clone(), source })?;
+        let format = |message: String| ScenarioError::Format { path: name.clone(), message };
+        let mut table: toml::Table =
+            toml::from_str(&text).map_err(|e| format(e.to_string().trim_end().to_string()))?;
+        for a in assignments {
+            crate::overrides::apply(&mut table, a).map_err(|e| ScenarioError::Invalid {
+                path: name.clone(),
+                key: e.key,
+                problem: e.problem,
+            })?;
+        }
+        let mut scenario: Scenario =
+            toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| {
+                let keys = assignments.iter().map(|a| a.key.as_str()).collect::<Vec<_>>();
+                format(format!("{} (with {})", e.to_string().trim_end(), keys.join(", ")))
+            })?;
+        scenario.file = path.to_path_buf();
+        scenario.validate()
+    }
+
     /// Parses and validates scenario text; `path` names it and anchors relative model paths.
     pub fn parse(text: &str, path: &Path) -> Result<ValidScenario, ScenarioError> {
         let name = path.display().to_string();
@@ -575,6 +623,7 @@ impl Scenario {
     pub fn validate(mut self) -> Result<ValidScenario, ScenarioError> {
         self.check()?;
         let world = world_spec(&self)?;
+        self.resolve_pushes(&world);
         let mut scripts = Vec::with_capacity(self.robots.len());
         for (i, r) in self.robots.iter().enumerate() {
             scripts.push(
@@ -593,6 +642,29 @@ impl Scenario {
             });
         }
         Ok(ValidScenario { scenario: self, world, scripts, force_targets })
+    }
+
+    /// Each push becomes the impulse that changes its robot's speed by its Δv: m·Δv along
+    /// its direction, m the model's mass and its payloads' (the world's, already built).
+    fn resolve_pushes(&mut self, world: &WorldSpec) {
+        for i in 0..self.forces.len() {
+            let ForceProfile::Push { speed_mps, direction_deg, at_s, duration_s } =
+                self.forces[i].profile
+            else {
+                continue;
+            };
+            let Some(r) = self.robot_index(&self.forces[i].body) else { continue };
+            let robot = &world.robots[r];
+            let mass =
+                robot.model.total_mass() + robot.payloads.iter().map(|p| p.mass).sum::<f64>();
+            let (sin, cos) = direction_deg.to_radians().sin_cos();
+            self.forces[i].profile = ForceProfile::Impulse {
+                impulse_ns: [mass * speed_mps * cos, mass * speed_mps * sin, 0.0],
+                at_s,
+                duration_s,
+                every_s: None,
+            };
+        }
     }
 
     /// The file's stem: the scenario's name in summaries.
@@ -716,13 +788,14 @@ impl Scenario {
                 ));
             }
             for (j, pl) in r.payloads.iter().enumerate() {
-                if !positive(pl.mass_kg)
-                    || !finite(&pl.position_m)
-                    || !pl.half_extents_m.iter().all(|h| positive(*h))
-                {
+                let valid = pl.mass_kg.is_finite()
+                    && pl.mass_kg >= 0.0
+                    && finite(&pl.position_m)
+                    && pl.half_extents_m.iter().all(|h| positive(*h));
+                if !valid {
                     return Err(self.invalid(
                         format!("robot[{i}].payload[{j}]"),
-                        "expected mass_kg > 0, finite position_m and half_extents_m > 0",
+                        "expected mass_kg ≥ 0 (0: no payload), finite position_m and half_extents_m > 0",
                     ));
                 }
             }
@@ -879,6 +952,12 @@ impl Scenario {
                         && positive(*duration_s)
                         && every_s.is_none_or(|e| e > *duration_s)
                 }
+                ForceProfile::Push { speed_mps, direction_deg, at_s, duration_s } => {
+                    f.body != "rod"
+                        && finite(&[*speed_mps, *direction_deg, *at_s])
+                        && *speed_mps >= 0.0
+                        && positive(*duration_s)
+                }
                 ForceProfile::Sine { amplitude_n, frequency_hz, phase_rad, start_s } => {
                     finite(amplitude_n)
                         && positive(*frequency_hz)
@@ -917,6 +996,9 @@ impl Scenario {
                 "metrics.tracking_after_s",
                 format!("{after} is out of range: expected 0 ≤ tracking_after_s < duration_s"),
             ));
+        }
+        if let Some(sweep) = &self.sweep {
+            sweep.check().map_err(|(key, problem)| self.invalid(key, problem))?;
         }
         let mut parsed = Vec::with_capacity(self.criteria.len());
         for (i, c) in self.criteria.iter().enumerate() {
@@ -1021,9 +1103,11 @@ fn world_spec(scenario: &Scenario) -> Result<WorldSpec, ScenarioError> {
             orientation: yaw_rotation(r.yaw_rad),
             joints: Vector12::from(joints),
         };
+        // A payload of 0 kg is none: a sweep draws masses from 0.
         let payloads = r
             .payloads
             .iter()
+            .filter(|p| p.mass_kg > 0.0)
             .map(|p| PayloadSpec {
                 mass: p.mass_kg,
                 position: Vector3::from(p.position_m),
