@@ -132,6 +132,9 @@ pub fn run_sweep(options: &SweepOptions) -> Result<SweepSummary, SweepError> {
     let base = Scenario::parse(&text, &options.file)?;
     let spec = base.sweep.clone().ok_or_else(|| SweepError::NoSweep(name.clone()))?;
     let trials = options.trials.or(spec.trials).ok_or(SweepError::NoTrials)?;
+    // The first trial's draw must make a valid scenario: a key the file does not have (a
+    // typo) is then named here, not in every trial's record.
+    Scenario::from_file_with(&options.file, &spec.trial(options.seed, 0).1)?;
     let manifest = Manifest {
         sweep_id: sweep_id(&text, trials, options.seed),
         scenario_file: name,
