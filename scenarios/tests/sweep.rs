@@ -286,3 +286,43 @@ fn a_push_is_the_impulse_that_gives_the_loaded_robot_its_speed_change() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_sweep_stopped_by_sigint_records_no_half_trial_and_the_same_command_goes_on() {
+    let dir = temp_dir("sigint");
+    let file = quick_file(&dir);
+    let out = dir.join("sweep");
+    let args = |extra: &[&str]| {
+        let mut a: Vec<String> =
+            ["sweep", &file.display().to_string(), "--trials", "6"].map(String::from).to_vec();
+        a.extend(["--seed", "11", "--jobs", "1", "--out"].map(String::from));
+        a.push(out.display().to_string());
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let mut sweep = Command::new(RUNNER).args(args(&[])).spawn().unwrap();
+    let trials = out.join("trials.jsonl");
+    let lines = || std::fs::read_to_string(&trials).map_or(0, |t| t.lines().count());
+    let started = std::time::Instant::now();
+    while lines() == 0 {
+        assert!(started.elapsed() < Duration::from_secs(120), "no trial ended");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let kill = Command::new("kill").args(["-INT", &sweep.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let status = sweep.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{status:?}");
+    let recorded = read_trials(&out).unwrap();
+    assert!(!recorded.is_empty() && recorded.len() < 6, "{}", recorded.len());
+    let text = std::fs::read_to_string(&trials).unwrap();
+    assert!(text.ends_with('\n'), "every line is whole");
+    // The trial in progress was not recorded as crashed: it is run again.
+    assert!(recorded.iter().all(|r| r.outcome == Outcome::Completed), "{recorded:?}");
+    let resumed = Command::new(RUNNER).args(args(&[])).output().unwrap();
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    let mut all: Vec<u64> = read_trials(&out).unwrap().iter().map(|r| r.trial).collect();
+    all.sort_unstable();
+    assert_eq!(all, [0, 1, 2, 3, 4, 5]);
+    assert!(std::fs::read_to_string(&trials).unwrap().starts_with(&text));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -218,6 +218,8 @@ pub fn run_sweep(options: &SweepOptions) -> Result<SweepSummary, SweepError> {
         return Err(SweepError::Interrupted { done: records.len(), total, dir: out.clone() });
     }
     records.sort_by_key(|r| r.trial);
+    // Left only when a trial did not complete (its folder keeps the runner's log).
+    let _ = std::fs::remove_dir(out.join("trials"));
     Ok(report::write_report(out, &manifest, &records, &settings(&manifest))?)
 }
 

@@ -193,8 +193,8 @@ impl Manifest {
         std::fs::rename(&partial, &path).map_err(io(&path))
     }
 
-    /// Whether `other` is another part of the same sweep: `Err` names the first field that
-    /// differs (the shard may).
+    /// Whether `other` is another part of the same sweep, run by the same build: `Err` names
+    /// the first field that differs (the shard index may).
     pub fn same_sweep(&self, other: &Manifest, path: &Path) -> Result<(), ResultsError> {
         let differs = |field: &str, a: &dyn std::fmt::Debug, b: &dyn std::fmt::Debug| {
             Err(ResultsError::Mismatch {
@@ -210,6 +210,10 @@ impl Manifest {
         }
         if self.parameters != other.parameters {
             return differs("parameters", &self.parameters, &other.parameters);
+        }
+        // Trials of two builds are not one sweep's.
+        if self.tandem != other.tandem {
+            return differs("tandem (the commit built)", &self.tandem, &other.tandem);
         }
         if self.shard.count != other.shard.count {
             return differs("shard count", &self.shard.count, &other.shard.count);
