@@ -442,8 +442,13 @@ fn exit_count(log: &str, label: &str) -> u64 {
 /// Quarantined: on these machines a Zenoh transmit thread (`tx-0`) of the follower or of the
 /// runner sometimes dies of SIGILL during this walk (the kernel's `trap invalid opcode` at an
 /// instruction that is valid, so control flow was corrupted before it), twice in three runs on
-/// 2026-12-21. Until that crash is found, `.ci/run` runs this test on its own and reports it
-/// without failing the build.
+/// 2026-12-21; then none in 25 runs on 2026-12-23, and one in 95 on 2026-12-24 (in the test
+/// process, 2 s in, while the TLS sessions connect: the trap's address is two bytes before a
+/// page's end, inside a `jmp` of an unrelated function, so the jump that led there was
+/// corrupted). These machines are Firecracker guests under nested virtualization (the kernel's
+/// command line has `nested_pvm=1`); the rate moves with the machine, not with our code. Until
+/// that crash is found, `.ci/run` runs this test on its own and reports it without failing the
+/// build.
 #[test]
 #[ignore = "quarantined: a SIGILL in a Zenoh transmit thread under TLS (see the doc comment)"]
 fn walk_forward_passes_under_every_attack_at_once() {
