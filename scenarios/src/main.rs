@@ -266,12 +266,23 @@ fn main() -> ExitCode {
         },
         Command::Validate { file } => match Scenario::from_file(&file) {
             Ok(s) => {
+                // A sweep's keys are checked on its first trial's draw, as `sweep` does.
+                let sweep = s.sweep.as_ref().map(|sweep| {
+                    Scenario::from_file_with(&file, &sweep.trial(0, 0).1).map(|_| sweep.vary.len())
+                });
+                if let Some(Err(e)) = sweep {
+                    return fail(2, &e);
+                }
                 println!(
-                    "{}: valid ({} robot(s), {} s, {} criteria)",
+                    "{}: valid ({} robot(s), {} s, {} criteria{})",
                     file.display(),
                     s.robots.len(),
                     s.duration_s,
-                    s.criteria.len()
+                    s.criteria.len(),
+                    sweep.map_or(String::new(), |keys| format!(
+                        ", a sweep of {} keys",
+                        keys.unwrap_or(0)
+                    ))
                 );
                 ExitCode::SUCCESS
             }

@@ -326,3 +326,34 @@ fn a_sweep_stopped_by_sigint_records_no_half_trial_and_the_same_command_goes_on(
     assert!(std::fs::read_to_string(&trials).unwrap().starts_with(&text));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn every_shipped_sweep_validates_with_its_first_draw() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 2, "{files:?}");
+    for file in &files {
+        let out = Command::new(RUNNER).arg("validate").arg(file).output().unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            file.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(stdout.contains("a sweep of"), "{stdout}");
+    }
+    // A key its schema does not have fails validation, named.
+    let temp = temp_dir("validate");
+    let typo = temp.join("typo.toml");
+    std::fs::write(&typo, QUICK.replace("\"robot[0].yaw_rad\"", "\"robot[0].yaw_deg\"")).unwrap();
+    let out = Command::new(RUNNER).arg("validate").arg(&typo).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("yaw_deg"));
+    let _ = std::fs::remove_dir_all(&temp);
+}
