@@ -75,6 +75,27 @@ struct RobotShapes {
     base_distance: Option<f64>,
 }
 
+/// Whose a placed shape is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Owner {
+    /// Robot i's (its body, or a payload on it).
+    Robot(usize),
+    /// A static box's.
+    Box,
+    /// The person's, who holds the rod.
+    Person,
+}
+
+/// A shape where it stands in the world.
+pub struct PlacedShape<'a> {
+    /// Whose it is.
+    pub owner: Owner,
+    /// Its pose in the world.
+    pub pose: Isometry3<f64>,
+    /// The shape.
+    pub shape: &'a SharedShape,
+}
+
 /// The accumulator of every robot's clearance.
 pub struct Clearance {
     robots: Vec<RobotShapes>,
@@ -220,6 +241,28 @@ impl Clearance {
                 robot.touching = false;
             }
         }
+    }
+
+    /// Every shape of the world as placed at the last [`Clearance::step`]: each robot's
+    /// pieces (its model's collision primitives and payloads), the boxes and the person. What
+    /// the clearance is measured on is what a scene of the run draws.
+    pub fn shapes(&self) -> impl Iterator<Item = PlacedShape<'_>> {
+        let robots = self.robots.iter().enumerate().flat_map(|(i, robot)| {
+            robot.placed.iter().map(move |placed| PlacedShape {
+                owner: Owner::Robot(i),
+                pose: placed.pose,
+                shape: &robot.pieces[placed.piece].shape,
+            })
+        });
+        let boxes = self.boxes.iter().map(|(pose, shape, _)| PlacedShape {
+            owner: Owner::Box,
+            pose: *pose,
+            shape,
+        });
+        let person = self.person.iter().filter_map(|p| {
+            p.pose.map(|pose| PlacedShape { owner: Owner::Person, pose, shape: &p.shape })
+        });
+        robots.chain(boxes).chain(person)
     }
 
     /// Robot `i`'s smallest distance to anything (feet included), and the smallest from a body

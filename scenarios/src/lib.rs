@@ -31,6 +31,7 @@ pub mod recording;
 pub mod remote;
 pub mod runner;
 pub mod scenario;
+pub mod scene;
 pub mod sensors;
 pub mod sim;
 pub mod sim_robot;

@@ -1,7 +1,8 @@
 //! A run's MCAP log (docs/conventions.md, Interface 2): each robot's port topics as a real robot
 //! would publish them (`/NAME/joint_states`, `/NAME/joint_command`, `/NAME/imu`, `/NAME/lidar`),
-//! its controller's view (`/NAME/estimated_wrench`, `/NAME/follower_state`) and the simulator's
-//! ground truth under `/sim/` (odometry, foot contacts, the applied wrench, the rod).
+//! its controller's view (`/NAME/estimated_wrench`, `/NAME/follower_state`), the simulator's
+//! ground truth under `/sim/` (odometry, foot contacts, the applied wrench, the rod), and the
+//! scene Foxglove's 3D panel draws (`/tf`, `/scene`: [`crate::scene`]).
 //!
 //! The log is written to `run.mcap.partial` and renamed to `run.mcap` only once complete, so a
 //! reader never takes a cut-off run for a whole one.
@@ -19,6 +20,8 @@ use tandem_shared::msg::nav_msgs::Odometry;
 use tandem_shared::msg::sensor_msgs::{Imu, JointState, PointCloud2};
 use tandem_shared::msg::std_msgs::Header;
 use tandem_shared::msg::tandem_msgs::{self, Scalars};
+use tandem_shared::msg::tf2_msgs::TFMessage;
+use tandem_shared::msg::visualization_msgs::MarkerArray;
 use tandem_shared::recorder::{Channel, McapRecorder};
 
 /// Names of the `follower_state` scalars.
@@ -36,6 +39,12 @@ pub struct RobotChannels {
     wrench: Channel<geo::WrenchStamped>,
     estimated_wrench: Channel<geo::WrenchStamped>,
     follower_state: Channel<Scalars>,
+}
+
+/// The scene's channels: `/tf` and `/scene` (see [`crate::scene`]).
+pub struct SceneChannels {
+    tf: Channel<TFMessage>,
+    scene: Channel<MarkerArray>,
 }
 
 /// What the simulator knows of one robot at a truth sample.
@@ -124,6 +133,23 @@ impl Recording {
     /// The rod's channel, `/sim/rod`.
     pub fn rod_channel(&mut self) -> Result<Channel<Scalars>, RunError> {
         Ok(self.log.channel("/sim/rod")?)
+    }
+
+    /// The scene's channels, `/tf` and `/scene`.
+    pub fn scene_channels(&mut self) -> Result<SceneChannels, RunError> {
+        Ok(SceneChannels { tf: self.log.channel("/tf")?, scene: self.log.channel("/scene")? })
+    }
+
+    /// The scene at `t`: the robots' frames and the markers that draw the world.
+    pub fn scene(
+        &mut self,
+        channels: &SceneChannels,
+        t: f64,
+        frames: &TFMessage,
+        markers: &MarkerArray,
+    ) -> Result<(), RunError> {
+        self.log.write(&channels.tf, nanos(t), frames)?;
+        Ok(self.log.write(&channels.scene, nanos(t), markers)?)
     }
 
     /// The joint readings the robot port took at `t`.

@@ -16,6 +16,7 @@ use crate::rapier_backend::RapierSim;
 use crate::recording::{Recording, RobotChannels, Truth};
 use crate::remote::VendorCommands;
 use crate::scenario::{ControllerSpec, Hand, ScenarioError, ValidScenario};
+use crate::scene;
 use crate::sensors::{Gate, ImuSensor, LidarSensor};
 use crate::sim::{
     BodyRef, FootContacts, RobotState, RodEnd, RodSpec, SimError, Simulator, WorldSpec,
@@ -267,6 +268,11 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         robots.push(robot);
     }
     let mut rod = RodRun::new(scenario, sim.as_ref(), &mut log)?;
+    let scene_channels = log.scene_channels()?;
+    let scene_gate = Gate::new(SCENE_RATE_HZ, dt);
+    let robot_names: Vec<String> = robots.iter().map(|r| r.name.clone()).collect();
+    let rod_radius = world.rod.as_ref().map(|r| r.radius);
+    let rod_mount = world.rod.as_ref().map(|r| r.robot);
     // The physics steps before the scenario's clock, which the motors' latency lines go on
     // counting from (0 unless a twin's followers engage).
     let engage_steps = if twin { engage(&mut robots, sim.as_mut(), &mut rod, dt)? } else { 0 };
@@ -354,6 +360,28 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         if truth_gate.fires(step) {
             rod.record(&mut log, t)?;
         }
+        if scene_gate.fires(step) {
+            let poses: Vec<(&str, Isometry3<f64>)> = (0..robots.len())
+                .map(|i| (robot_names[i].as_str(), sim.body_pose(BodyRef::Trunk(i))))
+                .collect();
+            // The true force on each trunk: the scripted one, and the rod's on its mount robot.
+            let rod_force = sim.rod_mount_force().unwrap_or_default();
+            let forces: Vec<scene::RobotForces<'_>> = robots
+                .iter()
+                .zip(&poses)
+                .enumerate()
+                .map(|(i, (r, (name, trunk)))| scene::RobotForces {
+                    name,
+                    origin: trunk.translation.vector,
+                    applied: r.external_force
+                        + if rod_mount == Some(i) { rod_force } else { Vector3::zeros() },
+                    estimated: r.telemetry.as_ref().map(|t| t.base_force),
+                })
+                .collect();
+            let rod_line = sim.rod_ends().zip(rod_radius).map(|((a, b), r)| (a, b, r));
+            let markers = scene::markers(t, clearance.shapes(), &robot_names, rod_line, &forces);
+            log.scene(&scene_channels, t, &scene::frames(t, &poses), &markers)?;
+        }
         if options.progress && last_progress.elapsed().as_secs_f64() > 2.0 {
             last_progress = Instant::now();
             eprint!(
@@ -428,6 +456,10 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
     summary.write(&options.out_dir)?;
     Ok(summary)
 }
+
+/// How often the scene (`/tf`, `/scene`) is logged [Hz]: smooth to watch, a fraction of
+/// the log's size at the truth rate.
+const SCENE_RATE_HZ: f64 = 20.0;
 
 /// The gains a robot holds its pose with while the others engage: the Go2 SDK's stand
 /// example's.

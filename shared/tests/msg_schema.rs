@@ -7,7 +7,16 @@ mod common;
 use common::{Sample, Visitor};
 use std::collections::{BTreeMap, BTreeSet};
 use tandem_shared::msg::geometry_msgs::PoseStamped;
+use tandem_shared::msg::tf2_msgs::TFMessage;
+use tandem_shared::msg::visualization_msgs::MarkerArray;
 use tandem_shared::msg::{Definition, Message, SCHEMA_SEPARATOR};
+
+/// The scene types, which the shared samples do not cover yet (`scene_msgs.rs` has theirs): these
+/// two reach the other eight (Duration, ColorRGBA, Transform, TransformStamped, CompressedImage,
+/// UVCoordinate, MeshFile, Marker).
+const SCENE_ROOTS: [Definition; 2] =
+    [Definition::of::<TFMessage>(), Definition::of::<MarkerArray>()];
+const SCENE_TYPES: usize = 10;
 
 const PRIMITIVES: [&str; 15] = [
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
@@ -67,7 +76,7 @@ fn blocks(schema: &str) -> (String, Vec<(String, String)>) {
     (trim(&first), blocks.into_iter().map(|(name, text)| (name, trim(&text))).collect())
 }
 
-/// Every definition reachable from the samples, by short name.
+/// Every definition reachable from the samples and the scene types, by short name.
 fn all_definitions() -> BTreeMap<String, Definition> {
     struct Collect(BTreeMap<String, Definition>);
     fn add(out: &mut BTreeMap<String, Definition>, definition: Definition) {
@@ -85,6 +94,10 @@ fn all_definitions() -> BTreeMap<String, Definition> {
     }
     let mut collect = Collect(BTreeMap::new());
     common::visit_samples(&mut collect);
+    assert_eq!(collect.0.len(), common::MESSAGE_TYPES, "the samples cover every message type");
+    for root in SCENE_ROOTS {
+        add(&mut collect.0, root);
+    }
     collect.0
 }
 
@@ -95,7 +108,7 @@ fn package(short_name: &str) -> &str {
 #[test]
 fn every_schema_holds_exactly_the_types_it_uses() {
     let known = all_definitions();
-    assert_eq!(known.len(), common::MESSAGE_TYPES, "the samples cover every message type");
+    assert_eq!(known.len(), common::MESSAGE_TYPES + SCENE_TYPES);
     for (name, definition) in &known {
         let parts: Vec<_> = definition.type_name.split('/').collect();
         assert!(parts.len() == 3 && parts[1] == "msg", "{}", definition.type_name);
@@ -171,4 +184,75 @@ uint32 nanosec
 ";
     assert_eq!(PoseStamped::schema(), expected);
     assert_eq!(SCHEMA_SEPARATOR.len(), 80);
+}
+
+#[test]
+fn the_tf_message_schema_holds_its_dependencies_as_rosbag2_writes_them() {
+    // TransformStamped's own dependencies in alphabetical order (geometry_msgs/msg/Transform
+    // before std_msgs/msg/Header), each followed depth-first by its own.
+    let expected = "\
+geometry_msgs/TransformStamped[] transforms
+
+================================================================================
+MSG: geometry_msgs/TransformStamped
+std_msgs/Header header
+string child_frame_id
+Transform transform
+
+================================================================================
+MSG: geometry_msgs/Transform
+Vector3 translation
+Quaternion rotation
+
+================================================================================
+MSG: geometry_msgs/Quaternion
+float64 x 0
+float64 y 0
+float64 z 0
+float64 w 1
+
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+";
+    assert_eq!(TFMessage::schema(), expected);
+}
+
+#[test]
+fn the_marker_array_schema_lists_each_dependency_once() {
+    let schema = MarkerArray::schema();
+    let (_, blocks) = blocks(&schema);
+    let names: Vec<_> = blocks.iter().map(|(name, _)| name.as_str()).collect();
+    // Marker's field types sorted by full name, each followed by its own not yet listed (Pose
+    // lists Point and Quaternion, so they do not come again after Vector3).
+    assert_eq!(
+        names,
+        [
+            "visualization_msgs/Marker",
+            "builtin_interfaces/Duration",
+            "geometry_msgs/Point",
+            "geometry_msgs/Pose",
+            "geometry_msgs/Quaternion",
+            "geometry_msgs/Vector3",
+            "sensor_msgs/CompressedImage",
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+            "std_msgs/ColorRGBA",
+            "visualization_msgs/MeshFile",
+            "visualization_msgs/UVCoordinate",
+        ]
+    );
+    assert!(schema.contains("\nMSG: visualization_msgs/Marker\nint32 ARROW=0\n"));
 }

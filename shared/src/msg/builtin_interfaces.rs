@@ -1,4 +1,4 @@
-//! `builtin_interfaces`: ROS 2's time stamp.
+//! `builtin_interfaces`: ROS 2's time stamp and duration.
 
 use super::{Definition, Message};
 use crate::cdr::{CdrError, CdrReader, CdrWriter};
@@ -51,6 +51,32 @@ impl Time {
 
 impl Message for Time {
     const TYPE: &'static str = "builtin_interfaces/msg/Time";
+    const DEFINITION: &'static str = "int32 sec\nuint32 nanosec\n";
+    const FIELD_TYPES: &'static [Definition] = &[];
+
+    fn write(&self, w: &mut CdrWriter) {
+        w.write(self.sec);
+        w.write(self.nanosec);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self { sec: r.read()?, nanosec: r.read()? })
+    }
+}
+
+/// `builtin_interfaces/msg/Duration`: a span of time as seconds and nanoseconds, e.g. how long a
+/// [`crate::msg::visualization_msgs::Marker`] stays shown. As for [`Time`], ROS 2 keeps `nanosec`
+/// in `0..1_000_000_000` and makes a negative duration's `sec` negative.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Duration {
+    /// Whole seconds; negative for a negative duration.
+    pub sec: i32,
+    /// Nanoseconds added to `sec`, in `0..1_000_000_000`.
+    pub nanosec: u32,
+}
+
+impl Message for Duration {
+    const TYPE: &'static str = "builtin_interfaces/msg/Duration";
     const DEFINITION: &'static str = "int32 sec\nuint32 nanosec\n";
     const FIELD_TYPES: &'static [Definition] = &[];
 

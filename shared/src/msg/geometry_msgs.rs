@@ -1,4 +1,4 @@
-//! `geometry_msgs`: vectors, poses, twists and wrenches.
+//! `geometry_msgs`: vectors, poses, transforms, twists and wrenches.
 
 use super::std_msgs::Header;
 use super::{Definition, Message};
@@ -40,6 +40,12 @@ pub struct Point {
     pub y: f64,
     /// z coordinate.
     pub z: f64,
+}
+
+impl Point {
+    /// The bytes a point occupies in CDR (padding aside), to bound sequence lengths before
+    /// allocating.
+    pub(crate) const MIN_CDR_SIZE: usize = 3 * 8;
 }
 
 impl Message for Point {
@@ -303,5 +309,73 @@ impl Message for TwistWithCovariance {
 
     fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
         Ok(Self { twist: Twist::read(r)?, covariance: r.read_array()? })
+    }
+}
+
+/// `geometry_msgs/msg/Transform`: the pose of one frame in another, as the translation and
+/// rotation that map the child frame's coordinates into the parent's. [`Default`] is the identity
+/// transform.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Transform {
+    /// The child frame's origin in the parent frame.
+    pub translation: Vector3,
+    /// The child frame's orientation in the parent frame.
+    pub rotation: Quaternion,
+}
+
+impl Message for Transform {
+    const TYPE: &'static str = "geometry_msgs/msg/Transform";
+    const DEFINITION: &'static str = "Vector3 translation\nQuaternion rotation\n";
+    const FIELD_TYPES: &'static [Definition] =
+        &[Definition::of::<Quaternion>(), Definition::of::<Vector3>()];
+
+    fn write(&self, w: &mut CdrWriter) {
+        self.translation.write(w);
+        self.rotation.write(w);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self { translation: Vector3::read(r)?, rotation: Quaternion::read(r)? })
+    }
+}
+
+/// `geometry_msgs/msg/TransformStamped`: the transform from frame `header.frame_id` (the parent)
+/// to `child_frame_id` at a time, as tf2 broadcasts it (in a
+/// [`crate::msg::tf2_msgs::TFMessage`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TransformStamped {
+    /// When, and the parent frame.
+    pub header: Header,
+    /// The child frame.
+    pub child_frame_id: String,
+    /// The child frame's pose in the parent frame.
+    pub transform: Transform,
+}
+
+impl TransformStamped {
+    /// The fewest bytes a stamped transform occupies in CDR (empty strings, no padding): stamp 8,
+    /// two string lengths 4 each, seven `float64`.
+    pub(crate) const MIN_CDR_SIZE: usize = 8 + 4 + 4 + 7 * 8;
+}
+
+impl Message for TransformStamped {
+    const TYPE: &'static str = "geometry_msgs/msg/TransformStamped";
+    const DEFINITION: &'static str =
+        "std_msgs/Header header\nstring child_frame_id\nTransform transform\n";
+    const FIELD_TYPES: &'static [Definition] =
+        &[Definition::of::<Header>(), Definition::of::<Transform>()];
+
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        w.write_string(&self.child_frame_id);
+        self.transform.write(w);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self {
+            header: Header::read(r)?,
+            child_frame_id: r.read_string()?,
+            transform: Transform::read(r)?,
+        })
     }
 }

@@ -5,7 +5,8 @@
 //! One submodule per ROS package, one struct per `.msg` file, fields in the `.msg` file's order
 //! with its primitive types (`float64` → `f64`, `uint32` → `u32`, `T[N]` → `[T; N]`,
 //! `T[]` → `Vec<T>`). The standard types keep their ROS names; tandem's own types are in package
-//! `tandem_msgs` ([`tandem_msgs`]). The Unitree Go2's own packages, `unitree_go` (its low-level
+//! `tandem_msgs` ([`tandem_msgs`]). [`visualization_msgs`] and [`tf2_msgs`] carry the markers and
+//! transforms Foxglove draws a robot scene from. The Unitree Go2's own packages, `unitree_go` (its low-level
 //! command and state, [`unitree_go`]) and `unitree_api` (its RPC, [`unitree_api`]), follow the
 //! Go2 SDK's IDL instead; what their fields mean is in [`crate::go2`].
 //!
@@ -18,8 +19,10 @@ pub mod nav_msgs;
 pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod tandem_msgs;
+pub mod tf2_msgs;
 pub mod unitree_api;
 pub mod unitree_go;
+pub mod visualization_msgs;
 
 use crate::cdr::{CdrError, CdrReader, CdrWriter};
 
@@ -138,4 +141,26 @@ fn append_dependencies(out: &mut String, field_types: &[Definition], seen: &mut 
         out.push_str(definition.text);
         append_dependencies(out, definition.field_types, seen);
     }
+}
+
+/// Writes a sequence of messages (`T[]` of a message type): the count, then each message.
+fn write_message_sequence<M: Message>(w: &mut CdrWriter, messages: &[M]) {
+    w.write_len(messages.len());
+    for message in messages {
+        message.write(w);
+    }
+}
+
+/// Reads a sequence of messages. `min_cdr_size` is the fewest bytes one message can occupy
+/// (see [`CdrReader::read_len`]), so a corrupt count is rejected before anything is allocated.
+fn read_message_sequence<M: Message>(
+    r: &mut CdrReader<'_>,
+    min_cdr_size: usize,
+) -> Result<Vec<M>, CdrError> {
+    let count = r.read_len(min_cdr_size)?;
+    let mut out = Vec::with_capacity(count);
+    for _ in 0..count {
+        out.push(M::read(r)?);
+    }
+    Ok(out)
 }

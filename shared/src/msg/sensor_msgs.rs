@@ -1,4 +1,4 @@
-//! `sensor_msgs`: joint states, IMU readings and point clouds.
+//! `sensor_msgs`: joint states, IMU readings, point clouds and compressed images.
 
 use super::geometry_msgs::{Quaternion, Vector3};
 use super::std_msgs::Header;
@@ -425,6 +425,40 @@ impl Message for PointCloud2 {
             data: r.read_sequence()?,
             is_dense: r.read()?,
         })
+    }
+}
+
+/// `sensor_msgs/msg/CompressedImage`: an image in a compressed format (e.g. a camera frame, or a
+/// [`crate::msg::visualization_msgs::Marker`]'s texture).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct CompressedImage {
+    /// When captured, and the camera's optical frame.
+    pub header: Header,
+    /// The encoding of `data`: `"jpeg"` or `"png"` (image_transport writes e.g.
+    /// `"rgb8; jpeg compressed bgr8"`).
+    pub format: String,
+    /// The compressed image.
+    pub data: Vec<u8>,
+}
+
+impl CompressedImage {
+    /// The fewest bytes a compressed image occupies in CDR (empty strings and data, no padding).
+    pub(crate) const MIN_CDR_SIZE: usize = 8 + 4 + 4 + 4;
+}
+
+impl Message for CompressedImage {
+    const TYPE: &'static str = "sensor_msgs/msg/CompressedImage";
+    const DEFINITION: &'static str = "std_msgs/Header header\nstring format\nuint8[] data\n";
+    const FIELD_TYPES: &'static [Definition] = &[Definition::of::<Header>()];
+
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        w.write_string(&self.format);
+        w.write_sequence(&self.data);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self { header: Header::read(r)?, format: r.read_string()?, data: r.read_sequence()? })
     }
 }
 

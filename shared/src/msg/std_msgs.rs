@@ -1,4 +1,4 @@
-//! `std_msgs`: the header every stamped message starts with.
+//! `std_msgs`: the header every stamped message starts with, and colours.
 
 use super::builtin_interfaces::Time;
 use super::{Definition, Message};
@@ -32,5 +32,44 @@ impl Message for Header {
 
     fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
         Ok(Self { stamp: Time::read(r)?, frame_id: r.read_string()? })
+    }
+}
+
+/// `std_msgs/msg/ColorRGBA`: a colour, each component in `0.0..=1.0`; `a` is opacity (0 is
+/// transparent, so the all-zero [`Default`] draws nothing).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ColorRGBA {
+    /// Red.
+    pub r: f32,
+    /// Green.
+    pub g: f32,
+    /// Blue.
+    pub b: f32,
+    /// Alpha (opacity).
+    pub a: f32,
+}
+
+impl ColorRGBA {
+    /// The colour `(r, g, b)` with opacity `a`.
+    pub const fn new(r: f32, g: f32, b: f32, a: f32) -> Self {
+        Self { r, g, b, a }
+    }
+
+    /// The fewest bytes a colour occupies in CDR, to bound sequence lengths before allocating.
+    pub(crate) const MIN_CDR_SIZE: usize = 4 * 4;
+}
+
+impl Message for ColorRGBA {
+    const TYPE: &'static str = "std_msgs/msg/ColorRGBA";
+    const DEFINITION: &'static str = "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n";
+    const FIELD_TYPES: &'static [Definition] = &[];
+
+    fn write(&self, w: &mut CdrWriter) {
+        w.write_array(&[self.r, self.g, self.b, self.a]);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let [r, g, b, a] = r.read_array()?;
+        Ok(Self { r, g, b, a })
     }
 }
