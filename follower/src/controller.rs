@@ -247,6 +247,8 @@ impl Follower {
             gait_period_s: self.gait.period_s(),
             stability_margin_m: r.taps.margin_m,
             obstacle_distance_m: r.obstacle_distance_m,
+            obstacle_direction: if r.cbf.obstacle { r.cbf.direction } else { Vector2::zeros() },
+            barrier_h_m: if r.cbf.obstacle { r.cbf.h } else { f64::INFINITY },
             velocity: r.velocity,
             controlled_stop: r.overloaded,
             counters: r.counters,

@@ -2,7 +2,7 @@
 //! leader asks, and the [`Controller`] interface every robot controller offers behind them. The
 //! simulator, a simulated robot over Zenoh and the Go2 adapter all fill the same [`Sensors`].
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use tandem_shared::command::{JointCommand, VelocityCommand};
 
 /// The joint encoders and motor torque readings.
@@ -112,6 +112,10 @@ pub struct Telemetry {
     pub stability_margin_m: f64,
     /// Distance to the nearest obstacle the CBF sees (infinite when none) [m].
     pub obstacle_distance_m: f64,
+    /// The horizontal direction from the base to that obstacle (G, unit; zero when none).
+    pub obstacle_direction: Vector2<f64>,
+    /// The CBF's margin H, the paper's barrier value (infinite when no obstacle) [m].
+    pub barrier_h_m: f64,
     /// The estimated trunk velocity (G) [m/s].
     pub velocity: Vector3<f64>,
     /// In a controlled stop: a force beyond what the feet can resist has set the leader aside.
@@ -166,6 +170,8 @@ impl Telemetry {
             gait_period_s: f64::NAN,
             stability_margin_m: f64::NAN,
             obstacle_distance_m: f64::INFINITY,
+            obstacle_direction: Vector2::zeros(),
+            barrier_h_m: f64::INFINITY,
             velocity: Vector3::zeros(),
             controlled_stop: false,
             counters: TickCounters::default(),

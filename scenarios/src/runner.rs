@@ -376,6 +376,14 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
                     applied: r.external_force
                         + if rod_mount == Some(i) { rod_force } else { Vector3::zeros() },
                     estimated: r.telemetry.as_ref().map(|t| t.base_force),
+                    obstacle: r
+                        .telemetry
+                        .as_ref()
+                        .filter(|t| t.obstacle_distance_m.is_finite())
+                        .map(|t| {
+                            let d = t.obstacle_distance_m * t.obstacle_direction;
+                            (Vector3::new(d.x, d.y, 0.0), t.barrier_h_m)
+                        }),
                 })
                 .collect();
             let rod_line = sim.rod_ends().zip(rod_radius).map(|((a, b), r)| (a, b, r));

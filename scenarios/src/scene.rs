@@ -5,7 +5,8 @@
 //! payloads, the boxes, the person), the rod, and per robot the true external force on its
 //! trunk (red: the scripted force, and the rod's on the robot it is mounted on) and the
 //! controller's estimate of it (blue) as arrows from the trunk origin, [`FORCE_SCALE_M_PER_N`]
-//! metres to the newton.
+//! metres to the newton, and the nearest obstacle point its CBF sees (yellow: a sphere where
+//! the CBF believes it is, seen from the true base, a line to it, and the margin H).
 //!
 //! Every marker is in the `world` frame, in a namespace per owner (`NAME`, `box`, `person`,
 //! `rod`, `NAME/force`) with ids counted from 0, so each sample replaces the last one's.
@@ -31,6 +32,7 @@ const PERSON: ColorRGBA = ColorRGBA::new(0.3, 0.6, 0.9, 0.6);
 const ROD: ColorRGBA = ColorRGBA::new(0.2, 0.2, 0.2, 1.0);
 const APPLIED: ColorRGBA = ColorRGBA::new(0.85, 0.15, 0.15, 1.0);
 const ESTIMATED: ColorRGBA = ColorRGBA::new(0.15, 0.35, 0.9, 1.0);
+const CBF: ColorRGBA = ColorRGBA::new(0.95, 0.75, 0.1, 1.0);
 
 /// A robot's base frame name.
 pub fn base_frame(robot: &str) -> String {
@@ -129,6 +131,9 @@ pub struct RobotForces<'a> {
     pub applied: Vector3<f64>,
     /// Its controller's estimate of the external force (G) [N], when it makes one.
     pub estimated: Option<Vector3<f64>>,
+    /// The nearest obstacle its CBF sees, when it sees one: the horizontal offset from the
+    /// base to it (G) [m] and the barrier's margin H [m].
+    pub obstacle: Option<(Vector3<f64>, f64)>,
 }
 
 /// The whole scene at `t`: the placed shapes (robot i named `names[i]`), the rod between its
@@ -178,6 +183,43 @@ pub fn markers<'a>(
         push(ns.clone(), arrow(&robot.origin, &robot.applied, APPLIED));
         if let Some(estimated) = robot.estimated {
             push(ns, arrow(&robot.origin, &estimated, ESTIMATED));
+        }
+        if let Some((offset, h)) = robot.obstacle {
+            let ns = format!("{}/cbf", robot.name);
+            let seen = robot.origin + offset;
+            push(
+                ns.clone(),
+                Marker {
+                    marker_type: Marker::SPHERE,
+                    pose: pose(&Isometry3::translation(seen.x, seen.y, seen.z)),
+                    scale: geo::Vector3 { x: 0.05, y: 0.05, z: 0.05 },
+                    color: CBF,
+                    ..Marker::default()
+                },
+            );
+            push(
+                ns.clone(),
+                Marker {
+                    marker_type: Marker::LINE_STRIP,
+                    points: vec![point(&robot.origin), point(&seen)],
+                    scale: geo::Vector3 { x: 0.005, y: 0.0, z: 0.0 },
+                    color: CBF,
+                    pose: pose(&Isometry3::identity()),
+                    ..Marker::default()
+                },
+            );
+            let above = seen + Vector3::new(0.0, 0.0, 0.12);
+            push(
+                ns,
+                Marker {
+                    marker_type: Marker::TEXT_VIEW_FACING,
+                    pose: pose(&Isometry3::translation(above.x, above.y, above.z)),
+                    scale: geo::Vector3 { x: 0.0, y: 0.0, z: 0.06 },
+                    color: CBF,
+                    text: format!("H = {h:.3} m"),
+                    ..Marker::default()
+                },
+            );
         }
     }
     MarkerArray { markers }
@@ -257,14 +299,28 @@ mod tests {
             origin: Vector3::new(1.0, 0.0, 0.3),
             applied: Vector3::new(0.0, 20.0, 0.0),
             estimated: Some(Vector3::new(0.0, 18.0, -5.0)),
+            obstacle: Some((Vector3::new(0.4, 0.0, 0.0), 0.12)),
         }];
         let rod = Some((Vector3::zeros(), Vector3::x(), 0.015));
         let array = markers(1.0, shapes.into_iter(), &["go2".into()], rod, &forces);
         let ids: Vec<(&str, i32)> = array.markers.iter().map(|m| (m.ns.as_str(), m.id)).collect();
         assert_eq!(
             ids,
-            [("go2", 0), ("go2", 1), ("box", 0), ("rod", 0), ("go2/force", 0), ("go2/force", 1)]
+            [
+                ("go2", 0),
+                ("go2", 1),
+                ("box", 0),
+                ("rod", 0),
+                ("go2/force", 0),
+                ("go2/force", 1),
+                ("go2/cbf", 0),
+                ("go2/cbf", 1),
+                ("go2/cbf", 2)
+            ]
         );
+        let seen = &array.markers[6].pose.position;
+        assert_eq!((seen.x, seen.z), (1.4, 0.3));
+        assert_eq!(array.markers[8].text, "H = 0.120 m");
         let applied = &array.markers[4];
         assert_eq!(applied.marker_type, Marker::ARROW);
         let tip = &applied.points[1];
