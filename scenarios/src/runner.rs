@@ -268,11 +268,7 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         robots.push(robot);
     }
     let mut rod = RodRun::new(scenario, sim.as_ref(), &mut log)?;
-    let scene_channels = log.scene_channels()?;
-    let scene_gate = Gate::new(SCENE_RATE_HZ, dt);
-    let robot_names: Vec<String> = robots.iter().map(|r| r.name.clone()).collect();
-    let rod_radius = world.rod.as_ref().map(|r| r.radius);
-    let rod_mount = world.rod.as_ref().map(|r| r.robot);
+    let scene = SceneRun::new(world, &mut log, dt)?;
     // The physics steps before the scenario's clock, which the motors' latency lines go on
     // counting from (0 unless a twin's followers engage).
     let engage_steps = if twin { engage(&mut robots, sim.as_mut(), &mut rod, dt)? } else { 0 };
@@ -360,35 +356,8 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
         if truth_gate.fires(step) {
             rod.record(&mut log, t)?;
         }
-        if scene_gate.fires(step) {
-            let poses: Vec<(&str, Isometry3<f64>)> = (0..robots.len())
-                .map(|i| (robot_names[i].as_str(), sim.body_pose(BodyRef::Trunk(i))))
-                .collect();
-            // The true force on each trunk: the scripted one, and the rod's on its mount robot.
-            let rod_force = sim.rod_mount_force().unwrap_or_default();
-            let forces: Vec<scene::RobotForces<'_>> = robots
-                .iter()
-                .zip(&poses)
-                .enumerate()
-                .map(|(i, (r, (name, trunk)))| scene::RobotForces {
-                    name,
-                    origin: trunk.translation.vector,
-                    applied: r.external_force
-                        + if rod_mount == Some(i) { rod_force } else { Vector3::zeros() },
-                    estimated: r.telemetry.as_ref().map(|t| t.base_force),
-                    obstacle: r
-                        .telemetry
-                        .as_ref()
-                        .filter(|t| t.obstacle_distance_m.is_finite())
-                        .map(|t| {
-                            let d = t.obstacle_distance_m * t.obstacle_direction;
-                            (Vector3::new(d.x, d.y, 0.0), t.barrier_h_m)
-                        }),
-                })
-                .collect();
-            let rod_line = sim.rod_ends().zip(rod_radius).map(|((a, b), r)| (a, b, r));
-            let markers = scene::markers(t, clearance.shapes(), &robot_names, rod_line, &forces);
-            log.scene(&scene_channels, t, &scene::frames(t, &poses), &markers)?;
+        if scene.gate.fires(step) {
+            scene.record(&mut log, t, sim.as_ref(), &clearance, &robots)?;
         }
         if options.progress && last_progress.elapsed().as_secs_f64() > 2.0 {
             last_progress = Instant::now();
@@ -463,6 +432,66 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
     };
     summary.write(&options.out_dir)?;
     Ok(summary)
+}
+
+/// The run's scene in the log ([`scene`]): what it needs besides the robots and the world.
+struct SceneRun {
+    channels: crate::recording::SceneChannels,
+    gate: Gate,
+    /// The rod's radius and the robot it is mounted on, when there is one.
+    rod: Option<(f64, usize)>,
+}
+
+impl SceneRun {
+    fn new(world: &WorldSpec, log: &mut Recording, dt: f64) -> Result<Self, RunError> {
+        Ok(Self {
+            channels: log.scene_channels()?,
+            gate: Gate::new(SCENE_RATE_HZ, dt),
+            rod: world.rod.as_ref().map(|r| (r.radius, r.robot)),
+        })
+    }
+
+    /// The scene at `t`: each robot's true frame and forces, its CBF's view, and the world's
+    /// shapes as the clearance placed them this step.
+    fn record(
+        &self,
+        log: &mut Recording,
+        t: f64,
+        sim: &dyn Simulator,
+        clearance: &Clearance,
+        robots: &[RobotRun],
+    ) -> Result<(), RunError> {
+        let poses: Vec<(&str, Isometry3<f64>)> = (0..robots.len())
+            .map(|i| (robots[i].name.as_str(), sim.body_pose(BodyRef::Trunk(i))))
+            .collect();
+        // The true force on each trunk: the scripted one, and the rod's on its mount robot.
+        let rod_force = sim.rod_mount_force().unwrap_or_default();
+        let forces: Vec<scene::RobotForces<'_>> = robots
+            .iter()
+            .zip(&poses)
+            .enumerate()
+            .map(|(i, (r, (name, trunk)))| scene::RobotForces {
+                name,
+                origin: trunk.translation.vector,
+                applied: r.external_force
+                    + if self.rod.is_some_and(|(_, mount)| mount == i) {
+                        rod_force
+                    } else {
+                        Vector3::zeros()
+                    },
+                estimated: r.telemetry.as_ref().map(|t| t.base_force),
+                obstacle: r.telemetry.as_ref().filter(|t| t.obstacle_distance_m.is_finite()).map(
+                    |t| {
+                        let d = t.obstacle_distance_m * t.obstacle_direction;
+                        (Vector3::new(d.x, d.y, 0.0), t.barrier_h_m)
+                    },
+                ),
+            })
+            .collect();
+        let rod_line = sim.rod_ends().zip(self.rod).map(|((a, b), (radius, _))| (a, b, radius));
+        let markers = scene::markers(t, clearance.shapes(), rod_line, &forces);
+        log.scene(&self.channels, t, &scene::frames(t, &poses), &markers)
+    }
 }
 
 /// How often the scene (`/tf`, `/scene`) is logged [Hz]: smooth to watch, a fraction of

@@ -14,6 +14,7 @@
 use crate::clearance::{Owner, PlacedShape};
 use crate::geometry::from_glam;
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use tandem_follower::process::robot_port::vector3 as vector;
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{self as geo, Transform, TransformStamped};
 use tandem_shared::msg::std_msgs::{ColorRGBA, Header};
@@ -41,10 +42,6 @@ pub fn base_frame(robot: &str) -> String {
 
 fn header(t: f64) -> Header {
     Header::new(Time::from_seconds(t), WORLD)
-}
-
-fn vector(v: &Vector3<f64>) -> geo::Vector3 {
-    geo::Vector3 { x: v.x, y: v.y, z: v.z }
 }
 
 fn point(v: &Vector3<f64>) -> geo::Point {
@@ -136,12 +133,11 @@ pub struct RobotForces<'a> {
     pub obstacle: Option<(Vector3<f64>, f64)>,
 }
 
-/// The whole scene at `t`: the placed shapes (robot i named `names[i]`), the rod between its
-/// ends, and each robot's force arrows.
+/// The whole scene at `t`: the placed shapes (robot i's named as `forces[i]`), the rod between
+/// its ends with its radius, and each robot's force arrows and CBF view.
 pub fn markers<'a>(
     t: f64,
     shapes: impl Iterator<Item = PlacedShape<'a>>,
-    names: &[String],
     rod: Option<(Vector3<f64>, Vector3<f64>, f64)>,
     forces: &[RobotForces<'_>],
 ) -> MarkerArray {
@@ -158,7 +154,7 @@ pub fn markers<'a>(
     };
     for placed in shapes {
         let ns = match placed.owner {
-            Owner::Robot(i) => names.get(i).cloned().unwrap_or_else(|| format!("robot{i}")),
+            Owner::Robot(i) => forces.get(i).map_or_else(|| format!("robot{i}"), |r| r.name.into()),
             Owner::Box => "box".to_string(),
             Owner::Person => "person".to_string(),
         };
@@ -302,7 +298,7 @@ mod tests {
             obstacle: Some((Vector3::new(0.4, 0.0, 0.0), 0.12)),
         }];
         let rod = Some((Vector3::zeros(), Vector3::x(), 0.015));
-        let array = markers(1.0, shapes.into_iter(), &["go2".into()], rod, &forces);
+        let array = markers(1.0, shapes.into_iter(), rod, &forces);
         let ids: Vec<(&str, i32)> = array.markers.iter().map(|m| (m.ns.as_str(), m.id)).collect();
         assert_eq!(
             ids,

@@ -11,13 +11,6 @@ use tandem_shared::msg::tf2_msgs::TFMessage;
 use tandem_shared::msg::visualization_msgs::MarkerArray;
 use tandem_shared::msg::{Definition, Message, SCHEMA_SEPARATOR};
 
-/// The scene types, which the shared samples do not cover yet (`scene_msgs.rs` has theirs): these
-/// two reach the other eight (Duration, ColorRGBA, Transform, TransformStamped, CompressedImage,
-/// UVCoordinate, MeshFile, Marker).
-const SCENE_ROOTS: [Definition; 2] =
-    [Definition::of::<TFMessage>(), Definition::of::<MarkerArray>()];
-const SCENE_TYPES: usize = 10;
-
 const PRIMITIVES: [&str; 15] = [
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
     "uint32", "int64", "uint64", "string", "wstring",
@@ -95,9 +88,6 @@ fn all_definitions() -> BTreeMap<String, Definition> {
     let mut collect = Collect(BTreeMap::new());
     common::visit_samples(&mut collect);
     assert_eq!(collect.0.len(), common::MESSAGE_TYPES, "the samples cover every message type");
-    for root in SCENE_ROOTS {
-        add(&mut collect.0, root);
-    }
     collect.0
 }
 
@@ -108,7 +98,7 @@ fn package(short_name: &str) -> &str {
 #[test]
 fn every_schema_holds_exactly_the_types_it_uses() {
     let known = all_definitions();
-    assert_eq!(known.len(), common::MESSAGE_TYPES + SCENE_TYPES);
+    assert_eq!(known.len(), common::MESSAGE_TYPES);
     for (name, definition) in &known {
         let parts: Vec<_> = definition.type_name.split('/').collect();
         assert!(parts.len() == 3 && parts[1] == "msg", "{}", definition.type_name);

@@ -1,15 +1,15 @@
 //! The types Foxglove draws a robot scene from: `tf2_msgs/TFMessage`,
 //! `visualization_msgs/Marker(Array)` and their parts (`builtin_interfaces/Duration`,
 //! `std_msgs/ColorRGBA`, `geometry_msgs/Transform(Stamped)`, `sensor_msgs/CompressedImage`,
-//! `visualization_msgs/UVCoordinate`, `visualization_msgs/MeshFile`): round trips, golden bytes
-//! derived by hand from the CDR rules (see `tandem_shared::cdr`), malformed input, and the
-//! marker's constants. Their schemas are checked with the others' in `msg_schema.rs`; rosbags
-//! decodes and re-encodes the samples of `examples/write_sample_mcap.rs` in CI.
+//! `visualization_msgs/UVCoordinate`, `visualization_msgs/MeshFile`): what the shared suites
+//! (`msg_codec.rs`, `decode_untrusted.rs`, `msg_schema.rs`, the fuzz target) do not check of
+//! their samples in `common`: a full marker field for field, golden bytes derived by hand from
+//! the CDR rules (see `tandem_shared::cdr`), oversized counts, the marker's default and
+//! constants. rosbags decodes and re-encodes the samples in CI.
 
 mod common;
 
-use common::decode_check::check_decode;
-use common::{Sample, Visitor};
+use common::{full_marker, marker_array, tf_message};
 use tandem_shared::cdr::{CdrError, CdrReader};
 use tandem_shared::msg::Message;
 use tandem_shared::msg::builtin_interfaces::{Duration, Time};
@@ -19,127 +19,7 @@ use tandem_shared::msg::geometry_msgs::{
 use tandem_shared::msg::sensor_msgs::CompressedImage;
 use tandem_shared::msg::std_msgs::{ColorRGBA, Header};
 use tandem_shared::msg::tf2_msgs::TFMessage;
-use tandem_shared::msg::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
-
-/// How many message types [`visit_scene_samples`] visits, each once.
-const SCENE_TYPES: usize = 10;
-
-fn transform_stamped(parent: &str, child: &str, x: f64) -> TransformStamped {
-    TransformStamped {
-        header: common::header(parent),
-        child_frame_id: child.into(),
-        transform: Transform {
-            translation: common::vector3(x, -0.25, 0.125),
-            rotation: common::pose().orientation,
-        },
-    }
-}
-
-fn tf_message() -> TFMessage {
-    TFMessage {
-        transforms: vec![
-            transform_stamped("odom", "base", 1.5),
-            transform_stamped("base", "imu_link", -0.0625),
-        ],
-    }
-}
-
-fn texture() -> CompressedImage {
-    // 11 bytes, so padding follows the data.
-    let data = vec![0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a, 0x00, 0x00, 0x0d];
-    CompressedImage { header: common::header("camera"), format: "png".into(), data }
-}
-
-fn mesh_file() -> MeshFile {
-    MeshFile { filename: "foot.stl".into(), data: b"solid foot\nendsolid".to_vec() }
-}
-
-/// A marker with every field set: a bool before a sequence of doubles, non-empty sequences of
-/// three struct types, odd-length strings and byte arrays, non-ASCII text.
-fn full_marker() -> Marker {
-    Marker {
-        header: common::header("odom"),
-        ns: "path".into(),
-        id: 7,
-        marker_type: Marker::LINE_STRIP,
-        action: Marker::ADD,
-        pose: common::pose(),
-        scale: common::vector3(0.05, 0.0, 0.0),
-        color: ColorRGBA::new(0.0, 1.0, 0.0, 1.0),
-        lifetime: Duration { sec: 1, nanosec: 500_000_000 },
-        frame_locked: true,
-        points: vec![Point { x: 0.0, y: 0.0, z: 0.0 }, Point { x: 1.0, y: -2.5, z: 0.3 }],
-        colors: vec![ColorRGBA::new(1.0, 0.0, 0.0, 1.0), ColorRGBA::new(0.0, 0.0, 1.0, 0.5)],
-        texture_resource: "embedded://foot".into(),
-        texture: texture(),
-        uv_coordinates: vec![UVCoordinate { u: 0.0, v: 0.0 }, UVCoordinate { u: 1.0, v: 0.5 }],
-        text: "Schritt ü".into(),
-        mesh_resource: "embedded://foot.stl".into(),
-        mesh_file: mesh_file(),
-        mesh_use_embedded_materials: true,
-    }
-}
-
-fn marker_array() -> MarkerArray {
-    let clear = Marker { action: Marker::DELETEALL, ..Default::default() };
-    let label = Marker {
-        header: common::header("base"),
-        ns: "labels".into(),
-        marker_type: Marker::TEXT_VIEW_FACING,
-        text: "tandem".into(),
-        ..Default::default()
-    };
-    MarkerArray { markers: vec![clear, full_marker(), label] }
-}
-
-/// Calls `visitor` with one sample of every scene type.
-fn visit_scene_samples(visitor: &mut impl Visitor) {
-    visitor.visit("/duration", Duration { sec: -2, nanosec: 750_000_000 });
-    visitor.visit("/color", ColorRGBA::new(1.0, 0.5, 0.0, 0.75));
-    visitor.visit("/transform", transform_stamped("odom", "base", 1.5).transform);
-    visitor.visit("/transform_stamped", transform_stamped("odom", "base", 1.5));
-    visitor.visit("/tf", tf_message());
-    visitor.visit("/compressed_image", texture());
-    visitor.visit("/uv_coordinate", UVCoordinate { u: 0.25, v: 1.0 });
-    visitor.visit("/mesh_file", mesh_file());
-    visitor.visit("/marker", full_marker());
-    visitor.visit("/markers", marker_array());
-}
-
-/// Runs `check` on every scene sample's type name, bytes and decoder.
-fn for_each_sample(check: impl FnMut(&str, &[u8], &dyn Fn(&[u8]) -> Result<(), CdrError>)) {
-    struct Each<F>(F);
-    impl<F: FnMut(&str, &[u8], &dyn Fn(&[u8]) -> Result<(), CdrError>)> Visitor for Each<F> {
-        fn visit<M: Sample>(&mut self, _topic: &str, sample: M) {
-            let decode = |bytes: &[u8]| M::from_cdr(bytes).map(drop);
-            (self.0)(M::TYPE, &sample.to_cdr(), &decode);
-        }
-    }
-    visit_scene_samples(&mut Each(check));
-}
-
-/// Every sample, and every type's default, decodes to itself with nothing left over.
-#[test]
-fn every_scene_type_round_trips() {
-    struct RoundTrip(Vec<&'static str>);
-    impl Visitor for RoundTrip {
-        fn visit<M: Sample>(&mut self, _topic: &str, sample: M) {
-            for value in [M::default(), sample] {
-                let bytes = value.to_cdr();
-                let mut reader = CdrReader::new(&bytes).unwrap();
-                assert_eq!(M::read(&mut reader).as_ref(), Ok(&value), "{}", M::TYPE);
-                assert_eq!(reader.remaining(), 0, "{}", M::TYPE);
-            }
-            self.0.push(M::TYPE);
-        }
-    }
-    let mut round_trip = RoundTrip(Vec::new());
-    visit_scene_samples(&mut round_trip);
-    let mut types = round_trip.0;
-    types.sort_unstable();
-    types.dedup();
-    assert_eq!(types.len(), SCENE_TYPES, "one sample per type, none twice");
-}
+use tandem_shared::msg::visualization_msgs::{Marker, MarkerArray, MeshFile};
 
 #[test]
 fn a_full_marker_and_a_tf_message_come_back_field_for_field() {
@@ -166,18 +46,6 @@ fn a_full_marker_and_a_tf_message_come_back_field_for_field() {
 }
 
 #[test]
-fn every_truncation_is_an_error() {
-    for_each_sample(|name, bytes, decode| {
-        for len in 0..bytes.len() {
-            match decode(&bytes[..len]) {
-                Err(CdrError::Truncated { .. } | CdrError::LengthTooLarge { .. }) => {}
-                other => panic!("{name} truncated to {len} bytes: {other:?}"),
-            }
-        }
-    });
-}
-
-#[test]
 fn oversized_counts_are_rejected_before_allocating() {
     // A TFMessage's body starts with the transform count; each transform takes at least 72
     // bytes (stamp 8, two string lengths 4 + 4, seven float64).
@@ -201,51 +69,6 @@ fn oversized_counts_are_rejected_before_allocating() {
             available
         })
     );
-}
-
-#[test]
-fn a_bad_header_is_rejected() {
-    for_each_sample(|name, bytes, decode| {
-        let mut bad = bytes.to_vec();
-        bad[..2].copy_from_slice(&[0x00, 0x00]);
-        assert_eq!(
-            decode(&bad),
-            Err(CdrError::UnsupportedEncapsulation { found: [0x00, 0x00] }),
-            "{name}"
-        );
-    });
-}
-
-/// Corrupted and truncated samples decode to an error or to a value that round-trips; never a
-/// panic (the contract of `common::decode_check`).
-#[test]
-fn random_corruption_never_panics() {
-    struct Corrupt(u64);
-    impl Corrupt {
-        // xorshift64*, as in msg_codec.rs.
-        fn next(&mut self) -> u64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-        }
-    }
-    impl Visitor for Corrupt {
-        fn visit<M: Sample>(&mut self, _topic: &str, sample: M) {
-            let bytes = sample.to_cdr();
-            assert!(check_decode::<M>(&bytes), "{}", M::TYPE);
-            for _ in 0..500 {
-                let mut bad = bytes.clone();
-                for _ in 0..1 + self.next() % 4 {
-                    let at = 4 + (self.next() as usize) % (bad.len() - 4);
-                    bad[at] = self.next() as u8;
-                }
-                let len = 4 + (self.next() as usize) % (bad.len() - 3);
-                check_decode::<M>(&bad[..len]);
-            }
-        }
-    }
-    visit_scene_samples(&mut Corrupt(0x9e37_79b9_7f4a_7c15));
 }
 
 /// Encodes to `expected` and decodes back, with nothing left over.

@@ -153,7 +153,8 @@ pub fn run_sweep(options: &SweepOptions) -> Result<SweepSummary, SweepError> {
     std::fs::create_dir_all(out)
         .map_err(|source| ResultsError::Io { path: out.clone(), source })?;
     claim(out, &manifest)?;
-    let done: BTreeSet<u64> = read_trials(out)?.iter().map(|r| r.trial).collect();
+    let earlier = read_trials(out)?;
+    let done: BTreeSet<u64> = earlier.iter().map(|r| r.trial).collect();
     let pending: Vec<u64> =
         (0..trials).filter(|&i| options.shard.holds(i) && !done.contains(&i)).collect();
     let total = (0..trials).filter(|&i| options.shard.holds(i)).count();
@@ -166,7 +167,7 @@ pub fn run_sweep(options: &SweepOptions) -> Result<SweepSummary, SweepError> {
     let signals = [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM]
         .map(|signal| signal_hook::flag::register(signal, Arc::clone(&stop)));
     let mut log = TrialLog::open(out)?;
-    let mut progress = Progress::new(total, read_trials(out)?, options.progress);
+    let mut progress = Progress::new(total, &earlier, options.progress);
     let next = AtomicUsize::new(0);
     let mut failure: Option<SweepError> = None;
     std::thread::scope(|scope| {
@@ -453,33 +454,24 @@ struct Progress {
 }
 
 impl Progress {
-    fn new(total: usize, earlier: Vec<TrialRecord>, show: bool) -> Progress {
-        let mut p = Progress {
+    fn new(total: usize, earlier: &[TrialRecord], show: bool) -> Progress {
+        Progress {
             total,
             resumed: earlier.len(),
             done: 0,
-            falls: 0,
-            not_completed: 0,
+            falls: earlier.iter().filter(|r| r.fell).count(),
+            not_completed: earlier.iter().filter(|r| r.outcome != Outcome::Completed).count(),
             started: Instant::now(),
             last: None,
             show,
             terminal: std::io::stderr().is_terminal(),
-        };
-        for r in &earlier {
-            p.count(r);
         }
-        p.done = 0;
-        p
-    }
-
-    fn count(&mut self, record: &TrialRecord) {
-        self.done += 1;
-        self.falls += usize::from(record.fell);
-        self.not_completed += usize::from(record.outcome != Outcome::Completed);
     }
 
     fn add(&mut self, record: &TrialRecord) {
-        self.count(record);
+        self.done += 1;
+        self.falls += usize::from(record.fell);
+        self.not_completed += usize::from(record.outcome != Outcome::Completed);
         // On a terminal, every trial; in a log (a scheduler's), every 10 s.
         let due = self.terminal || self.last.is_none_or(|t| t.elapsed() > Duration::from_secs(10));
         if self.show && due {

@@ -202,20 +202,6 @@ pub fn write_report(
     Ok(summary)
 }
 
-/// serde's name of an outcome.
-fn outcome_name(outcome: Outcome) -> &'static str {
-    match outcome {
-        Outcome::Completed => "completed",
-        Outcome::Invalid => "invalid",
-        Outcome::Failed => "failed",
-        Outcome::Crashed => "crashed",
-        Outcome::TimedOut => "timed_out",
-    }
-}
-
-const OUTCOMES: [Outcome; 5] =
-    [Outcome::Completed, Outcome::Invalid, Outcome::Failed, Outcome::Crashed, Outcome::TimedOut];
-
 fn completed(record: &TrialRecord) -> bool {
     record.outcome == Outcome::Completed
 }
@@ -252,9 +238,9 @@ fn summarise(
     settings: &ReportSettings,
 ) -> SweepSummary {
     let mut outcomes: BTreeMap<String, u64> =
-        OUTCOMES.iter().map(|&o| (outcome_name(o).to_owned(), 0)).collect();
+        Outcome::ALL.iter().map(|&o| (Outcome::name(o).to_owned(), 0)).collect();
     for record in records {
-        *outcomes.entry(outcome_name(record.outcome).to_owned()).or_default() += 1;
+        *outcomes.entry(Outcome::name(record.outcome).to_owned()).or_default() += 1;
     }
     let recorded = records.len() as u64;
     let completed_count = records.iter().filter(|r| completed(r)).count() as u64;
@@ -687,7 +673,7 @@ fn render_html(
         escape(&manifest.tandem)
     )?;
 
-    let completed = summary.outcomes.get(outcome_name(Outcome::Completed)).copied().unwrap_or(0);
+    let completed = summary.outcomes.get(Outcome::name(Outcome::Completed)).copied().unwrap_or(0);
     writeln!(out, "<h2>Headline</h2>\n<table>")?;
     writeln!(
         out,
@@ -783,7 +769,7 @@ fn render_html(
                  <td>{}</td><td>{}</td>",
                 w.trial,
                 w.seed,
-                outcome_name(w.outcome),
+                Outcome::name(w.outcome),
                 if w.fell { "yes" } else { "no" },
                 if w.passed { "yes" } else { "no" },
                 escape(&w.failed_criteria.join(", "))
@@ -893,8 +879,8 @@ mod tests {
 
     #[test]
     fn outcome_names_are_serdes() {
-        for outcome in OUTCOMES {
-            assert_eq!(serde_json::to_value(outcome).ok(), Some(outcome_name(outcome).into()));
+        for outcome in Outcome::ALL {
+            assert_eq!(serde_json::to_value(outcome).ok(), Some(Outcome::name(outcome).into()));
         }
     }
 
@@ -960,7 +946,7 @@ mod tests {
             passed: false,
             metrics: BTreeMap::new(),
             criteria: Vec::new(),
-            error: Some(format!("{} <signal 11>", outcome_name(outcome))),
+            error: Some(format!("{} <signal 11>", Outcome::name(outcome))),
             ..completed_trial(trial, None, false)
         }
     }

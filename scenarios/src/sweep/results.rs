@@ -113,6 +113,28 @@ pub enum Outcome {
     TimedOut,
 }
 
+impl Outcome {
+    /// Every outcome, in the order a report lists them.
+    pub const ALL: [Outcome; 5] = [
+        Outcome::Completed,
+        Outcome::Invalid,
+        Outcome::Failed,
+        Outcome::Crashed,
+        Outcome::TimedOut,
+    ];
+
+    /// Its name, as serde writes it in `trials.jsonl`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Completed => "completed",
+            Outcome::Invalid => "invalid",
+            Outcome::Failed => "failed",
+            Outcome::Crashed => "crashed",
+            Outcome::TimedOut => "timed_out",
+        }
+    }
+}
+
 /// One criterion of one trial.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -186,11 +208,8 @@ impl Manifest {
 
     /// Writes `dir/sweep.json` through a temporary name.
     pub fn write(&self, dir: &Path) -> Result<(), ResultsError> {
-        let path = dir.join(MANIFEST);
-        let partial = dir.join(format!("{MANIFEST}.partial"));
         let json = serde_json::to_string_pretty(self).expect("a manifest serialises");
-        std::fs::write(&partial, json + "\n").map_err(io(&partial))?;
-        std::fs::rename(&partial, &path).map_err(io(&path))
+        write_atomically(&dir.join(MANIFEST), (json + "\n").as_bytes())
     }
 
     /// Whether `other` is another part of the same sweep, run by the same build: `Err` names

@@ -8,18 +8,20 @@ pub(crate) mod decode_check;
 
 use std::fmt::Debug;
 use tandem_shared::msg::Message;
-use tandem_shared::msg::builtin_interfaces::Time;
+use tandem_shared::msg::builtin_interfaces::{Duration, Time};
 use tandem_shared::msg::geometry_msgs::{
-    Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, Twist, TwistStamped,
-    TwistWithCovariance, Vector3, Wrench, WrenchStamped,
+    Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, Transform, TransformStamped, Twist,
+    TwistStamped, TwistWithCovariance, Vector3, Wrench, WrenchStamped,
 };
 use tandem_shared::msg::nav_msgs::Odometry;
-use tandem_shared::msg::sensor_msgs::{Imu, JointState, PointCloud2, PointField};
-use tandem_shared::msg::std_msgs::Header;
+use tandem_shared::msg::sensor_msgs::{CompressedImage, Imu, JointState, PointCloud2, PointField};
+use tandem_shared::msg::std_msgs::{ColorRGBA, Header};
 use tandem_shared::msg::tandem_msgs::{
     CbfState, CommandReceived, FollowerStatus, FootContacts, GaitState, Heartbeat, JointCommand,
     Scalars,
 };
+use tandem_shared::msg::tf2_msgs::TFMessage;
+use tandem_shared::msg::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
 use tandem_shared::robot::JOINT_NAMES;
 
 /// What the tests need of a message type; every type in `tandem_shared::msg` is one.
@@ -61,7 +63,7 @@ pub(crate) fn wrench() -> Wrench {
 }
 
 /// How many message types `tandem_shared::msg` defines: [`visit_samples`] visits each once.
-pub(crate) const MESSAGE_TYPES: usize = 26;
+pub(crate) const MESSAGE_TYPES: usize = 36;
 
 /// Calls `visitor` with one sample of every message type, each on its own topic.
 pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
@@ -240,6 +242,85 @@ pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
             points_self_filtered: 9,
         },
     );
+    visitor.visit("/duration", Duration { sec: -2, nanosec: 750_000_000 });
+    visitor.visit("/color", ColorRGBA::new(1.0, 0.5, 0.0, 0.75));
+    visitor.visit("/transform", transform_stamped("odom", "base", 1.5).transform);
+    visitor.visit("/transform_stamped", transform_stamped("odom", "base", 1.5));
+    visitor.visit("/tf", tf_message());
+    visitor.visit("/compressed_image", texture());
+    visitor.visit("/uv_coordinate", UVCoordinate { u: 0.25, v: 1.0 });
+    visitor.visit("/mesh_file", mesh_file());
+    visitor.visit("/marker", full_marker());
+    visitor.visit("/markers", marker_array());
+}
+
+pub(crate) fn transform_stamped(parent: &str, child: &str, x: f64) -> TransformStamped {
+    TransformStamped {
+        header: header(parent),
+        child_frame_id: child.into(),
+        transform: Transform {
+            translation: vector3(x, -0.25, 0.125),
+            rotation: pose().orientation,
+        },
+    }
+}
+
+pub(crate) fn tf_message() -> TFMessage {
+    TFMessage {
+        transforms: vec![
+            transform_stamped("odom", "base", 1.5),
+            transform_stamped("base", "imu_link", -0.0625),
+        ],
+    }
+}
+
+pub(crate) fn texture() -> CompressedImage {
+    // A PNG signature and a few more bytes: 11 bytes, so padding follows the data.
+    let data = vec![0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a, 0x00, 0x00, 0x0d];
+    CompressedImage { header: header("camera"), format: "png".into(), data }
+}
+
+pub(crate) fn mesh_file() -> MeshFile {
+    MeshFile { filename: "foot.stl".into(), data: b"solid foot\nendsolid".to_vec() }
+}
+
+/// A marker with every field set: a bool before a sequence of doubles, non-empty sequences of
+/// three struct types, odd-length strings and byte arrays, non-ASCII text.
+pub(crate) fn full_marker() -> Marker {
+    Marker {
+        header: header("odom"),
+        ns: "path".into(),
+        id: 7,
+        marker_type: Marker::LINE_STRIP,
+        action: Marker::ADD,
+        pose: pose(),
+        scale: vector3(0.05, 0.0, 0.0),
+        color: ColorRGBA::new(0.0, 1.0, 0.0, 1.0),
+        lifetime: Duration { sec: 1, nanosec: 500_000_000 },
+        frame_locked: true,
+        points: vec![Point { x: 0.0, y: 0.0, z: 0.0 }, Point { x: 1.0, y: -2.5, z: 0.3 }],
+        colors: vec![ColorRGBA::new(1.0, 0.0, 0.0, 1.0), ColorRGBA::new(0.0, 0.0, 1.0, 0.5)],
+        texture_resource: "embedded://foot".into(),
+        texture: texture(),
+        uv_coordinates: vec![UVCoordinate { u: 0.0, v: 0.0 }, UVCoordinate { u: 1.0, v: 0.5 }],
+        text: "Schritt ü".into(),
+        mesh_resource: "embedded://foot.stl".into(),
+        mesh_file: mesh_file(),
+        mesh_use_embedded_materials: true,
+    }
+}
+
+/// A clearing marker, the full one and a label.
+pub(crate) fn marker_array() -> MarkerArray {
+    let clear = Marker { action: Marker::DELETEALL, ..Default::default() };
+    let label = Marker {
+        header: header("base"),
+        ns: "labels".into(),
+        marker_type: Marker::TEXT_VIEW_FACING,
+        text: "tandem".into(),
+        ..Default::default()
+    };
+    MarkerArray { markers: vec![clear, full_marker(), label] }
 }
 
 /// The sample of type `M`.
