@@ -140,6 +140,11 @@ fn run(args: &RunArgs) -> ExitCode {
                 report.periods.quantile(0.99).unwrap_or(f64::NAN) * 1e3,
                 report.periods.max_s() * 1e3,
             );
+            if let Some((published, dropped)) = report.live {
+                eprintln!(
+                    "tandem-follower: live view: {published} messages published, {dropped} dropped"
+                );
+            }
             ExitCode::SUCCESS
         }
         Err(err) => {

@@ -226,3 +226,71 @@ fn run_sets_zenohs_runtime_unless_zenoh_runtime_is_given() {
     assert!(users.iter().any(|n| n == "rx-0"), "{users:?}");
     assert!(!users.iter().any(|n| n.starts_with("tx-")), "{users:?}");
 }
+
+/// `run --live` serves the recording's channels to a Foxglove client, read-only, and refuses to
+/// start without `--record` (what it serves is the recording).
+#[test]
+fn live_serves_the_recordings_channels_and_needs_a_recording() {
+    use std::io::{BufRead, BufReader};
+    use tungstenite::client::IntoClientRequest;
+    let refused = run(&["run", "--live"]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--live") && stderr.contains("--record"), "{stderr}");
+
+    let dir = std::env::temp_dir().join(format!("tandem-follower-live-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let record = dir.join("follower.mcap");
+    let endpoint = format!("tcp/127.0.0.1:{}", loopback::free_port());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tandem-follower"))
+        .args(["run", "--team", "live-test", "--listen", &endpoint, "--live", "127.0.0.1:0"])
+        .arg("--record")
+        .arg(&record)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let url = loop {
+        let mut line = String::new();
+        assert!(stderr.read_line(&mut line).unwrap() > 0, "the follower ended first");
+        if let Some(url) = line.trim().strip_prefix("tandem-follower: live view at ") {
+            break url.to_owned();
+        }
+    };
+    let mut request = url.as_str().into_client_request().unwrap();
+    request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut socket, _) = tungstenite::connect(request).expect("connects");
+    let tungstenite::stream::MaybeTlsStream::Plain(tcp) = socket.get_ref() else { panic!() };
+    tcp.set_read_timeout(Some(std::time::Duration::from_millis(500))).unwrap();
+    let mut info = Value::Null;
+    let mut topics = Vec::new();
+    while let Ok(tungstenite::Message::Text(text)) = socket.read() {
+        let message: Value = serde_json::from_str(&text).unwrap();
+        match message["op"].as_str() {
+            Some("serverInfo") => info = message,
+            Some("advertise") => topics.extend(
+                message["channels"].as_array().unwrap().iter().map(|c| c["topic"].to_string()),
+            ),
+            _ => {}
+        }
+    }
+    drop(socket);
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut stderr, &mut rest).unwrap();
+    assert!(child.wait().unwrap().success(), "{rest}");
+    assert!(rest.contains("live view:") && rest.contains("dropped"), "{rest}");
+    assert_eq!(info["capabilities"], serde_json::json!([]), "read-only: {info}");
+
+    // The channels served are the recording's, every one.
+    let bytes = std::fs::read(&record).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a finished recording");
+    let mut recorded: Vec<String> =
+        summary.channels.values().map(|c| format!("\"{}\"", c.topic)).collect();
+    recorded.sort();
+    topics.sort();
+    assert_eq!(topics, recorded);
+    assert!(recorded.iter().any(|t| t.contains("tick_input")), "{recorded:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

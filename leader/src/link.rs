@@ -6,6 +6,11 @@
 //! The clock is the leader's own ([`Clock::Wall`]), or a simulation's (`tandem/<team>/clock`,
 //! [`Clock::Sim`]) when the follower's robot is simulated: the follower judges heartbeats and
 //! commands on its robot's clock, so in a simulation both must run on simulated time.
+//!
+//! With a [`LinkRecording`] the link records what it sends (each heartbeat, each command) and
+//! what it receives (the follower's status, telemetry and echoes), logged at the leader's clock:
+//! the receiving side from Zenoh's threads, each subscription through a handle of its own
+//! (writes never wait, so a callback never stalls on the disk).
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -17,6 +22,7 @@ use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{TwistStamped, Vector3, WrenchStamped};
 use tandem_shared::msg::std_msgs::Header;
 use tandem_shared::msg::tandem_msgs::{FollowerStatus, Heartbeat};
+use tandem_shared::recorder::{Channel, RecorderError, RecorderHandle};
 use tandem_shared::transport::{Node, Publisher, Subscription, TransportError};
 
 /// Where the leader's time comes from.
@@ -70,20 +76,102 @@ pub struct FollowerView {
 /// Largest status or telemetry payload taken.
 const MAX_BYTES: usize = 1024;
 
-/// Subscribes to `follower`'s `topic`, applying each message to `view`.
+/// A time on the leader's clock [s] as a recording's log time [ns]: rounded as a message's
+/// stamp is ([`Time::from_seconds`]), so that a message sent at `time_s` is logged at its own
+/// stamp; 0 before the clock's epoch or while a simulation clock has not ticked (NaN).
+pub(crate) fn log_time_ns(time_s: f64) -> u64 {
+    u64::try_from(Time::from_seconds(time_s).to_nanos()).unwrap_or(0)
+}
+
+/// Where one subscription records what it receives: its own handle, its channel, and the clock
+/// that stamps the log time.
+struct Record<M> {
+    handle: RecorderHandle,
+    channel: Channel<M>,
+    clock: Arc<Clock>,
+}
+
+impl<M: Message> Record<M> {
+    /// Records `message` now; a full or failed recording counts the drop, and the link goes on.
+    fn write(&self, message: &M) {
+        let _ = self.handle.write(&self.channel, log_time_ns(self.clock.now()), message);
+    }
+}
+
+/// Subscribes to `follower`'s `topic`, applying each message to `view` and recording it, if
+/// `record` is given.
 fn watch<M: Message + Send + 'static>(
     node: &Node,
     follower: &str,
     topic: Topic,
     view: &Arc<Mutex<FollowerView>>,
+    record: Option<Record<M>>,
     apply: fn(&mut FollowerView, M),
 ) -> Result<Subscription, TransportError> {
     let view = Arc::clone(view);
     node.subscribe::<M, _>(follower, topic, MAX_BYTES, move |message| {
+        if let Some(record) = &record {
+            record.write(&message);
+        }
         if let Ok(mut view) = view.lock() {
             apply(&mut view, message);
         }
     })
+}
+
+/// What a [`LeaderLink`] records, and the channels it records on: made by
+/// [`LinkRecording::register`] at start-up, given to [`LeaderLink::recorded`].
+///
+/// The topics, `LEADER` and `FOLLOWER` being the two robots' names (each topic named after the
+/// robot whose data it is):
+///
+/// * `/LEADER/cmd_vel_sent` (`geometry_msgs/TwistStamped`): every command sent to the
+///   follower's `cmd_vel`, as sent.
+/// * `/LEADER/heartbeat` (`tandem_msgs/Heartbeat`): every heartbeat sent, with the last round
+///   trip measured in its `round_trip_s`.
+/// * `/FOLLOWER/heartbeat_echo` (`tandem_msgs/Heartbeat`): each echo of this run's heartbeats,
+///   logged when it came back: its round trip is the log time less its stamp.
+/// * `/FOLLOWER/status` (`tandem_msgs/FollowerStatus`), `/FOLLOWER/estimated_wrench`
+///   (`geometry_msgs/WrenchStamped`) and `/FOLLOWER/base_twist` (`geometry_msgs/TwistStamped`):
+///   the follower's status and telemetry as received, logged when received.
+#[derive(Debug)]
+pub struct LinkRecording {
+    /// The handle the sending side writes through (the thread calling [`LeaderLink::heartbeat`]
+    /// and [`LeaderLink::command`]); each subscription gets a clone of its own.
+    handle: RecorderHandle,
+    cmd_vel_sent: Channel<TwistStamped>,
+    heartbeat: Channel<Heartbeat>,
+    echo: Channel<Heartbeat>,
+    status: Channel<FollowerStatus>,
+    wrench: Channel<WrenchStamped>,
+    twist: Channel<TwistStamped>,
+}
+
+impl LinkRecording {
+    /// Registers the link's topics (see [`LinkRecording`]) for `leader` and `follower` on
+    /// `handle`'s recording. Waits for the recording thread: call it at start-up.
+    pub fn register(
+        handle: RecorderHandle,
+        leader: &str,
+        follower: &str,
+    ) -> Result<Self, RecorderError> {
+        let (mine, theirs) =
+            (|t: &str| format!("/{leader}/{t}"), |t: &str| format!("/{follower}/{t}"));
+        Ok(Self {
+            cmd_vel_sent: handle.channel(&mine("cmd_vel_sent"))?,
+            heartbeat: handle.channel(&mine("heartbeat"))?,
+            echo: handle.channel(&theirs("heartbeat_echo"))?,
+            status: handle.channel(&theirs("status"))?,
+            wrench: handle.channel(&theirs("estimated_wrench"))?,
+            twist: handle.channel(&theirs("base_twist"))?,
+            handle,
+        })
+    }
+
+    /// Where a subscription records on `channel`.
+    fn record<M>(&self, channel: &Channel<M>, clock: &Arc<Clock>) -> Record<M> {
+        Record { handle: self.handle.clone(), channel: channel.clone(), clock: Arc::clone(clock) }
+    }
 }
 
 /// The link to one follower.
@@ -95,6 +183,8 @@ pub struct LeaderLink {
     /// system's randomness (through std's hasher seed), so a restart draws another.
     session: u64,
     view: Arc<Mutex<FollowerView>>,
+    /// What is sent is recorded here, if anywhere.
+    recording: Option<LinkRecording>,
     _subscriptions: Vec<Subscription>,
 }
 
@@ -107,9 +197,22 @@ fn draw_session() -> u64 {
 impl LeaderLink {
     /// The link to `follower` on `node`; `clock` times the echoes' round trips.
     pub fn new(node: &Node, follower: &str, clock: Arc<Clock>) -> Result<Self, TransportError> {
+        Self::recorded(node, follower, clock, None)
+    }
+
+    /// As [`Self::new`], recording what is sent and received in `recording` if given, logged
+    /// at `clock`'s time.
+    pub fn recorded(
+        node: &Node,
+        follower: &str,
+        clock: Arc<Clock>,
+        recording: Option<LinkRecording>,
+    ) -> Result<Self, TransportError> {
         let view = Arc::new(Mutex::new(FollowerView::default()));
         let v = Arc::clone(&view);
         let session = draw_session();
+        let echo_record = recording.as_ref().map(|r| r.record(&r.echo, &clock));
+        let echo_clock = Arc::clone(&clock);
         let echoes = node.subscribe::<Heartbeat, _>(
             follower,
             Topic::HeartbeatEcho,
@@ -120,30 +223,51 @@ impl LeaderLink {
                     return;
                 }
                 let sent = echo.header.stamp.to_seconds();
-                let round_trip = clock.now() - sent;
+                let now = echo_clock.now();
+                let round_trip = now - sent;
                 if let Ok(mut view) = v.lock() {
                     view.echoes += 1;
                     if round_trip.is_finite() && round_trip >= 0.0 {
                         view.round_trip_s = Some(round_trip);
                     }
+                    // Under the lock, so that an echo counted is an echo recorded.
+                    if let Some(record) = &echo_record {
+                        let _ = record.handle.write(&record.channel, log_time_ns(now), &echo);
+                    }
                 }
             },
         )?;
-        let status =
-            watch(node, follower, Topic::Status, &view, |v, s: FollowerStatus| v.status = Some(s))?;
-        let wrench =
-            watch(node, follower, Topic::EstimatedWrench, &view, |v, w: WrenchStamped| {
-                v.force = Some(w.wrench.force)
-            })?;
-        let twist = watch(node, follower, Topic::BaseTwist, &view, |v, t: TwistStamped| {
-            v.velocity = Some(t.twist.linear)
-        })?;
+        let status = watch(
+            node,
+            follower,
+            Topic::Status,
+            &view,
+            recording.as_ref().map(|r| r.record(&r.status, &clock)),
+            |v, s: FollowerStatus| v.status = Some(s),
+        )?;
+        let wrench = watch(
+            node,
+            follower,
+            Topic::EstimatedWrench,
+            &view,
+            recording.as_ref().map(|r| r.record(&r.wrench, &clock)),
+            |v, w: WrenchStamped| v.force = Some(w.wrench.force),
+        )?;
+        let twist = watch(
+            node,
+            follower,
+            Topic::BaseTwist,
+            &view,
+            recording.as_ref().map(|r| r.record(&r.twist, &clock)),
+            |v, t: TwistStamped| v.velocity = Some(t.twist.linear),
+        )?;
         Ok(Self {
             heartbeats: node.publisher(follower, Topic::Heartbeat)?,
             commands: node.publisher(follower, Topic::CmdVel)?,
             sequence: 0,
             session,
             view,
+            recording,
             _subscriptions: vec![echoes, status, wrench, twist],
         })
     }
@@ -158,12 +282,21 @@ impl LeaderLink {
             session: self.session,
         };
         self.sequence += 1;
-        self.heartbeats.put(&beat)
+        self.heartbeats.put(&beat)?;
+        if let Some(r) = &self.recording {
+            let _ = r.handle.write(&r.heartbeat, log_time_ns(time_s), &beat);
+        }
+        Ok(())
     }
 
     /// Sends `command` (the follower's base frame), stamped `time_s`.
     pub fn command(&mut self, time_s: f64, command: VelocityCommand) -> Result<(), TransportError> {
-        self.commands.put(&command.stamped(time_s))
+        let message = command.stamped(time_s);
+        self.commands.put(&message)?;
+        if let Some(r) = &self.recording {
+            let _ = r.handle.write(&r.cmd_vel_sent, log_time_ns(time_s), &message);
+        }
+        Ok(())
     }
 
     /// What the leader knows of the follower.

@@ -5,18 +5,29 @@
 //! to a leader robot that carries the rod's other end, a simulated one over Zenoh or the
 //! leader's own Go2 over DDS ([`crate::go2`]). With a leader robot the follower is sent
 //! standing commands and moves only with the rod's force.
+//!
+//! With [`RunOptions::record`] the run is recorded to an MCAP file, as the follower's is: what
+//! the leader sends and receives on its link ([`LinkRecording`] lists the topics), and what
+//! goes to its leader robot (see [`RunOptions::record`]), logged at the leader's clock. It is
+//! written on its own thread, flushed and synced to disk every second, finished (its summary
+//! written) on every exit, and an existing file is never overwritten.
 
 use crate::go2::{Go2Error, Go2Options, VendorGo2, odometry};
-use crate::link::{Clock, LeaderLink, status_line};
+use crate::link::{Clock, LeaderLink, LinkRecording, log_time_ns, status_line};
 use crate::script::CommandScript;
 use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use tandem_shared::command::VelocityCommand;
 use tandem_shared::keys::Topic;
+use tandem_shared::msg::Message;
 use tandem_shared::msg::geometry_msgs::TwistStamped;
 use tandem_shared::msg::nav_msgs::Odometry;
+use tandem_shared::recorder::{
+    Channel, RecorderError, RecorderHandle, RecorderOptions, RecorderThread,
+};
 use tandem_shared::transport::{Node, Publisher, TransportConfig, TransportError};
 
 /// Where velocity commands come from.
@@ -83,6 +94,14 @@ pub struct RunOptions {
     pub duration_s: Option<f64>,
     /// Print the live status line to stderr.
     pub status_line: bool,
+    /// Record the run to this MCAP file, which must not exist: the link's topics
+    /// ([`LinkRecording`]), and with a leader robot `/NAME/robot_cmd_vel`
+    /// (`geometry_msgs/TwistStamped`, the source's commands to it, stamped in its base frame)
+    /// and with a Go2 `/NAME/pose` (`nav_msgs/Odometry`, its pose as sent to the follower),
+    /// `NAME` being [`Self::name`].
+    pub record: Option<PathBuf>,
+    /// Serve the recording as it is written to a live view (Foxglove), with [`Self::record`].
+    pub live: Option<tandem_shared::live::LiveOptions>,
 }
 
 /// What a run did.
@@ -98,6 +117,18 @@ pub struct RunReport {
     pub poses: u64,
     /// Time at the end [s].
     pub time_s: f64,
+    /// What the recording holds, with [`RunOptions::record`].
+    pub recorded: Option<Recorded>,
+}
+
+/// What a run's recording holds once finished.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Recorded {
+    /// Messages written, on all topics.
+    pub messages: u64,
+    /// Messages that never reached the file (the recording's queue was full, or writing
+    /// failed).
+    pub dropped: u64,
 }
 
 /// Why a run failed.
@@ -109,6 +140,12 @@ pub enum RunError {
     /// The leader's own Go2.
     #[error(transparent)]
     Go2(#[from] Go2Error),
+    /// The recording: the file could not be created (it exists, say) or written.
+    #[error(transparent)]
+    Recorder(#[from] RecorderError),
+    /// The live view could not start (its port taken, its certificate unreadable).
+    #[error(transparent)]
+    Live(#[from] tandem_shared::live::LiveError),
     /// The run failed, and stopping the Go2 after it failed too: the robot may still walk.
     #[error("{run}; and then {stop}")]
     NotStopped {
@@ -116,6 +153,15 @@ pub enum RunError {
         run: Box<RunError>,
         /// Why the StopMove failed.
         stop: Go2Error,
+    },
+    /// The run failed, and finishing its recording failed too: the file may lack its summary
+    /// or its last messages.
+    #[error("{run}; and then {recording}")]
+    NotRecorded {
+        /// Why the run failed.
+        run: Box<RunError>,
+        /// Why the recording failed.
+        recording: RecorderError,
     },
 }
 
@@ -130,14 +176,90 @@ enum Target {
     Go2 { robot: Box<VendorGo2>, pose: Publisher<Odometry> },
 }
 
+/// The run's MCAP file ([`RunOptions::record`]): the link's channels go to the link
+/// ([`LinkRecording`]), the leader robot's are written here, from the loop's thread.
+struct Recording {
+    thread: RecorderThread,
+    handle: RecorderHandle,
+    /// `/NAME/robot_cmd_vel`, with a leader robot.
+    robot_cmd_vel: Option<Channel<TwistStamped>>,
+    /// `/NAME/pose`, with a Go2.
+    pose: Option<Channel<Odometry>>,
+}
+
+impl Recording {
+    /// Creates the file (refusing one that exists) and registers every topic of the run.
+    fn open(
+        path: &Path,
+        options: &RunOptions,
+        live: Option<&mut tandem_shared::live::LiveServer>,
+    ) -> Result<(Self, LinkRecording), RecorderError> {
+        let recorder = RecorderOptions { sync: true, create_new: true, ..Default::default() };
+        let mut file = tandem_shared::recorder::McapRecorder::create_new(path)?;
+        if let Some(sink) = live.and_then(tandem_shared::live::LiveServer::sink) {
+            file.live(sink)?;
+        }
+        let thread = RecorderThread::start(file, recorder)?;
+        let handle = thread.handle();
+        let link = LinkRecording::register(thread.handle(), &options.name, &options.follower)?;
+        let topic = |t: &str| format!("/{}/{t}", options.name);
+        let robot_cmd_vel =
+            options.robot.as_ref().map(|_| handle.channel(&topic("robot_cmd_vel"))).transpose()?;
+        let pose = match options.robot {
+            Some(LeaderRobot::Go2(_)) => Some(handle.channel(&topic("pose"))?),
+            _ => None,
+        };
+        Ok((Self { thread, handle, robot_cmd_vel, pose }, link))
+    }
+
+    /// Records `message` at `time_s` on `channel`, if the run has it; a full or failed
+    /// recording counts the drop, and the run goes on.
+    fn write<M: Message>(&self, channel: &Option<Channel<M>>, time_s: f64, message: &M) {
+        if let Some(channel) = channel {
+            let _ = self.handle.write(channel, log_time_ns(time_s), message);
+        }
+    }
+
+    /// Writes what is queued and the summary; call it once the link's subscriptions are gone.
+    fn finish(self) -> Result<Recorded, RecorderError> {
+        let Self { thread, handle, .. } = self;
+        drop(handle);
+        let summary = thread.finish()?;
+        Ok(Recorded { messages: summary.total_messages(), dropped: summary.dropped })
+    }
+}
+
+/// Where the loop's output goes.
+struct Outputs<'a> {
+    /// The follower.
+    link: &'a mut LeaderLink,
+    /// The source's commands.
+    target: &'a mut Target,
+    /// The leader robot's side of the recording.
+    recording: Option<&'a Recording>,
+}
+
 /// Runs until the source is done, `duration_s` has passed or `shutdown` is set. A Go2 is
-/// stopped on every exit, an error's too.
+/// stopped on every exit, an error's too, and the recording ([`RunOptions::record`]) finished
+/// (an early error or a panic finish it too, as they drop it).
 pub fn run(
     source: &mut dyn VelocitySource,
     options: &RunOptions,
     shutdown: &AtomicBool,
 ) -> Result<RunReport, RunError> {
     let node = Node::open(&options.transport)?;
+    let mut live = options.live.as_ref().map(tandem_shared::live::LiveServer::start).transpose()?;
+    if let Some(live) = &live {
+        eprintln!("tandem-leader: live view at {}", live.url());
+    }
+    // Before the robot: a file that exists is refused before anything moves.
+    let (recording, link_recording) = match &options.record {
+        Some(path) => {
+            let (recording, link) = Recording::open(path, options, live.as_mut())?;
+            (Some(recording), Some(link))
+        }
+        None => (None, None),
+    };
     let mut target = match &options.robot {
         None => Target::Follower,
         Some(LeaderRobot::Simulated(robot)) => {
@@ -151,10 +273,18 @@ pub fn run(
     // After the robot: opening a Go2 takes seconds, and a script starts at its first command.
     let clock =
         Arc::new(if options.sim_clock { Clock::sim(&node)? } else { Clock::Wall(Instant::now()) });
-    let mut link = LeaderLink::new(&node, &options.follower, Arc::clone(&clock))?;
-    let mut report =
-        RunReport { heartbeats: 0, commands: 0, echoes: 0, poses: 0, time_s: f64::NAN };
-    let result = lead(source, options, shutdown, &clock, &mut link, &mut target, &mut report);
+    let mut link =
+        LeaderLink::recorded(&node, &options.follower, Arc::clone(&clock), link_recording)?;
+    let mut report = RunReport {
+        heartbeats: 0,
+        commands: 0,
+        echoes: 0,
+        poses: 0,
+        time_s: f64::NAN,
+        recorded: None,
+    };
+    let outputs = Outputs { link: &mut link, target: &mut target, recording: recording.as_ref() };
+    let result = lead(source, options, shutdown, &clock, outputs, &mut report);
     if options.status_line {
         // A carriage return too: a keyboard source's raw mode may still be on.
         let _ = write!(std::io::stderr(), "\r\n");
@@ -167,11 +297,30 @@ pub fn run(
     report.echoes = link.view().echoes;
     drop((link, target));
     let _ = node.close();
-    match (result, stopped) {
-        (Ok(()), Ok(())) => Ok(report),
+    // After the link: no callback records any more.
+    let recorded = recording.map(Recording::finish).transpose();
+    if let Some(live) = live {
+        eprintln!(
+            "tandem-leader: live view: {} messages published, {} dropped",
+            live.published(),
+            live.dropped()
+        );
+        live.stop();
+    }
+    let ended = match (result, stopped) {
+        (Ok(()), Ok(())) => Ok(()),
         (Ok(()), Err(stop)) => Err(stop.into()),
         (Err(run), Ok(())) => Err(run),
         (Err(run), Err(stop)) => Err(RunError::NotStopped { run: Box::new(run), stop }),
+    };
+    match (ended, recorded) {
+        (Ok(()), Ok(recorded)) => {
+            report.recorded = recorded;
+            Ok(report)
+        }
+        (Ok(()), Err(recording)) => Err(recording.into()),
+        (Err(run), Ok(_)) => Err(run),
+        (Err(run), Err(recording)) => Err(RunError::NotRecorded { run: Box::new(run), recording }),
     }
 }
 
@@ -181,10 +330,10 @@ fn lead(
     options: &RunOptions,
     shutdown: &AtomicBool,
     clock: &Clock,
-    link: &mut LeaderLink,
-    target: &mut Target,
+    outputs: Outputs<'_>,
     report: &mut RunReport,
 ) -> Result<(), RunError> {
+    let Outputs { link, target, recording } = outputs;
     let (heartbeat_period, command_period) = (1.0 / options.heartbeat_hz, 1.0 / options.command_hz);
     let (mut next_heartbeat, mut next_command) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     let mut last_status = Instant::now();
@@ -214,15 +363,25 @@ fn lead(
             match target {
                 Target::Follower => link.command(t, command)?,
                 Target::Simulated(robot) => {
-                    robot.put(&command.stamped(t))?;
+                    let stamped = command.stamped(t);
+                    robot.put(&stamped)?;
+                    if let Some(r) = recording {
+                        r.write(&r.robot_cmd_vel, t, &stamped);
+                    }
                     link.command(t, VelocityCommand::STOP)?;
                 }
                 Target::Go2 { robot, pose } => {
                     robot.command(command)?;
+                    if let Some(r) = recording {
+                        r.write(&r.robot_cmd_vel, t, &command.stamped(t));
+                    }
                     link.command(t, VelocityCommand::STOP)?;
                     // At the command rate, slower than the state's: enough to record.
                     if let Some(odometry) = robot.latest_state()?.and_then(|s| odometry(&s, t)) {
                         pose.put(&odometry)?;
+                        if let Some(r) = recording {
+                            r.write(&r.pose, t, &odometry);
+                        }
                         report.poses += 1;
                     }
                 }

@@ -10,6 +10,7 @@ use tandem_leader::run::{LeaderRobot, RunError, RunOptions, VelocitySource, run}
 use tandem_leader::script::CommandScript;
 use tandem_shared::cli::CommonArgs;
 use tandem_shared::dds::DdsError;
+use tandem_shared::recorder::RecorderError;
 use tandem_shared::transport::{Access, Pairing, TransportConfig};
 
 #[derive(Debug, Args)]
@@ -93,6 +94,14 @@ pub(crate) struct RunArgs {
     /// No live status line.
     #[arg(long)]
     quiet: bool,
+    /// Record the run to this MCAP file (refused if it exists): every command and heartbeat
+    /// sent, the follower's status, telemetry and echoes as received, and what goes to a leader
+    /// robot (--drive, --go2) with a Go2's pose; finished on every exit, Ctrl-C included.
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
+    /// The live view of the recording (needs --record).
+    #[command(flatten)]
+    live: tandem_shared::cli::LiveArgs,
 }
 
 /// The source the flags name; made last in the setup, because the keyboard's raw mode starts
@@ -133,7 +142,8 @@ fn gamepad(_id: Option<usize>, _limits: TeleopLimits) -> anyhow::Result<Box<dyn 
 }
 
 /// Exit 0 when the source is done (or after --duration-s, or SIGINT), 2 for bad input (no
-/// gamepad, no terminal, no such --iface), 3 when the link or the Go2 failed.
+/// gamepad, no terminal, no such --iface, a --record file that exists), 3 when the link, the Go2
+/// or the recording failed.
 pub(crate) fn execute(args: RunArgs) -> ExitCode {
     let setup = || -> anyhow::Result<_> {
         let limits = TeleopLimits {
@@ -176,6 +186,15 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
             access,
         };
         transport.zenoh_config()?;
+        if let Some(path) = args.record.as_ref().filter(|path| path.exists()) {
+            anyhow::bail!(
+                "--record {}: the file exists; refusing to overwrite a recording",
+                path.display()
+            );
+        }
+        if args.live.live.is_some() && args.record.is_none() {
+            anyhow::bail!("--live serves the run's recording: give --record FILE too");
+        }
         let robot = match (&args.drive, &args.iface) {
             (Some(robot), _) => Some(LeaderRobot::Simulated(robot.clone())),
             // Clap lets --iface come only with --go2, and --go2 only with it.
@@ -195,6 +214,8 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
             command_hz: args.command_hz,
             duration_s: args.duration_s,
             status_line: !args.quiet,
+            record: args.record.clone(),
+            live: args.live.options(&args.name)?,
         };
         tandem_shared::transport::log_from_env()?;
         // With --go2 every exit passes through StopMove: a second Ctrl-C that exited at once
@@ -230,16 +251,32 @@ pub(crate) fn execute(args: RunArgs) -> ExitCode {
             } else {
                 String::new()
             };
+            let recorded = match (&args.record, report.recorded) {
+                (Some(path), Some(recorded)) => format!(
+                    "; {} messages recorded to {} ({} dropped)",
+                    recorded.messages,
+                    path.display(),
+                    recorded.dropped
+                ),
+                _ => String::new(),
+            };
             eprintln!(
-                "tandem-leader: done at {:.3} s: {} heartbeats, {} commands sent, {} echoes back{poses}",
+                "tandem-leader: done at {:.3} s: {} heartbeats, {} commands sent, {} echoes back{poses}{recorded}",
                 report.time_s, report.heartbeats, report.commands, report.echoes
             );
             ExitCode::SUCCESS
         }
         Err(err) => {
             eprintln!("error: {err}");
-            // No such interface is the operator's input, as no gamepad is.
-            let bad_input = matches!(err, RunError::Go2(Go2Error::Dds(DdsError::NoInterface(_))));
+            // No such interface is the operator's input, as no gamepad is, and so is a
+            // recording's file that appeared after the check (the file is never overwritten).
+            let bad_input = match &err {
+                RunError::Go2(Go2Error::Dds(DdsError::NoInterface(_))) => true,
+                RunError::Recorder(RecorderError::Create { source, .. }) => {
+                    source.kind() == std::io::ErrorKind::AlreadyExists
+                }
+                _ => false,
+            };
             ExitCode::from(if bad_input { 2 } else { 3 })
         }
     }

@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use tandem_leader::go2::{Go2Error, Go2Options, VendorGo2};
-use tandem_leader::run::{LeaderRobot, RunOptions, run};
+use tandem_leader::run::{LeaderRobot, RunOptions, RunReport, run};
 use tandem_leader::script::CommandScript;
 use tandem_shared::dds::{DdsConfig, Participant, Reader, Writer};
 use tandem_shared::go2;
@@ -179,6 +179,9 @@ fn the_leader_walks_its_go2_and_sends_the_follower_its_pose_and_standing_command
         "test",
     )
     .unwrap();
+    let recording =
+        std::env::temp_dir().join(format!("tandem-go2-leader-{}.mcap", std::process::id()));
+    let _ = std::fs::remove_file(&recording);
     let options = RunOptions {
         follower: "follower".into(),
         name: "leader".into(),
@@ -195,9 +198,12 @@ fn the_leader_walks_its_go2_and_sends_the_follower_its_pose_and_standing_command
         command_hz: 50.0,
         duration_s: Some(1.5),
         status_line: false,
+        record: Some(recording.clone()),
+        live: None,
     };
     let report = run(&mut script, &options, &AtomicBool::new(false)).unwrap();
     assert!(report.commands >= 50, "{report:?}");
+    check_recording(&recording, &report);
 
     // Released at first: SelectMode normal, then CheckMode until it is active.
     let asked = std::mem::take(&mut *robot.asked.lock().unwrap());
@@ -260,6 +266,49 @@ fn the_leader_walks_its_go2_and_sends_the_follower_its_pose_and_standing_command
     }
     assert_eq!(pose.twist.twist.angular.z, f64::from(0.1_f32));
     assert!(pose.header.stamp.to_seconds() <= report.time_s);
+}
+
+/// `run --go2 --record`: the Go2's commands and pose, as sent, beside the link's topics
+/// (leader/tests/record.rs checks those).
+fn check_recording(path: &std::path::Path, report: &RunReport) {
+    use tandem_shared::msg::Message;
+    let bytes = std::fs::read(path).unwrap();
+    std::fs::remove_file(path).unwrap();
+    let mut robot = Vec::new();
+    let (mut poses, mut standing) = (Vec::new(), 0);
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let schema = message.channel.schema.as_ref().unwrap();
+        assert_eq!(
+            (schema.encoding.as_str(), message.channel.message_encoding.as_str()),
+            ("ros2msg", "cdr")
+        );
+        match message.channel.topic.as_str() {
+            "/leader/robot_cmd_vel" => robot.push(TwistStamped::from_cdr(&message.data).unwrap()),
+            "/leader/pose" => {
+                poses.push((message.log_time, Odometry::from_cdr(&message.data).unwrap()))
+            }
+            "/leader/cmd_vel_sent" => {
+                let command = TwistStamped::from_cdr(&message.data).unwrap();
+                assert_eq!(command.twist, Default::default(), "the follower stands");
+                standing += 1;
+            }
+            _ => {}
+        }
+    }
+    assert_eq!((robot.len() as u64, standing), (report.commands, report.commands));
+    for command in &robot {
+        let (linear, angular) = (command.twist.linear, command.twist.angular);
+        assert_eq!([linear.x, linear.y, angular.z], [0.3, -0.1, 0.2]);
+    }
+    assert_eq!(poses.len() as u64, report.poses);
+    assert!(!poses.is_empty());
+    for (log_time, pose) in &poses {
+        assert_eq!(pose.header.stamp.to_nanos(), *log_time as i64);
+        let p = pose.pose.pose.position;
+        assert_eq!([p.x, p.y, p.z], [1.5, -0.5, 0.3].map(|c: f32| f64::from(c)));
+    }
+    assert_eq!(report.recorded.map(|r| r.dropped), Some(0), "{report:?}");
 }
 
 #[test]

@@ -106,6 +106,9 @@ pub struct Built {
     pub admittance: Option<AdmittanceLawFigures>,
     /// The payload mass the controller's model carries (a follower's `[payload]`) [kg].
     pub declared_payload_kg: f64,
+    /// The follower's configuration (a follower's or a vendor robot's), which the log records
+    /// so that a replay runs the same controller.
+    pub config: Option<FollowerConfig>,
 }
 
 /// Builds the controller a scenario names for a robot.
@@ -131,12 +134,13 @@ pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Built, Control
         let admittance = matches!(spec, ControllerSpec::Follower { .. })
             .then(|| AdmittanceLawFigures::of(&config));
         let declared_payload_kg = config.payload.mass_kg;
-        let follower = Follower::new(config, model)?;
+        let follower = Follower::new(config.clone(), model)?;
         return Ok(Built {
             controller: Box::new(follower),
             averaging_s,
             admittance,
             declared_payload_kg,
+            config: Some(config),
         });
     }
     let controller: Box<dyn Controller> = match spec {
@@ -157,5 +161,6 @@ pub fn build(spec: &ControllerSpec, model: &RobotModel) -> Result<Built, Control
         averaging_s: DEFAULT_AVERAGING_S,
         admittance: None,
         declared_payload_kg: 0.0,
+        config: None,
     })
 }

@@ -29,6 +29,7 @@ pub mod random;
 pub mod rapier_backend;
 pub mod recording;
 pub mod remote;
+pub mod replay;
 pub mod runner;
 pub mod scenario;
 pub mod scene;

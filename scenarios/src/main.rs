@@ -7,6 +7,7 @@ use std::time::Duration;
 use tandem_scenarios::catalog;
 use tandem_scenarios::distributed::DistributedOptions;
 use tandem_scenarios::overrides::Assignment;
+use tandem_scenarios::replay::{self, ReplayOptions};
 use tandem_scenarios::runner::{self, Backend, RunOptions};
 use tandem_scenarios::scenario::Scenario;
 use tandem_scenarios::sweep::{self, SweepOptions, results::Shard};
@@ -80,6 +81,10 @@ enum Command {
         /// With --go2-dds: the first follower's DDS domain (each further one takes the next).
         #[arg(long, default_value_t = 1, requires = "go2_dds")]
         domain: u16,
+        /// The live view: with --live, the run waits for a Foxglove client, then runs at real
+        /// time (SIGINT ends it early, its files written).
+        #[command(flatten)]
+        live: tandem_shared::cli::LiveArgs,
     },
     /// Run a scenario's `[sweep]`: N randomized trials, each its own process, J at a time;
     /// writes OUT/trials.jsonl as trials end, then OUT/summary.json and OUT/report.html. Run
@@ -110,6 +115,24 @@ enum Command {
         /// A trial's wall-clock limit [s] (default the table's `timeout_s`).
         #[arg(long)]
         timeout_s: Option<f64>,
+    },
+    /// Run the follower's tick again, open loop, on a recorded log's ticks (a run's run.mcap,
+    /// or a follower's --record), with the log's configuration or another: writes OUT/run.mcap
+    /// (the replayed commands and estimates), OUT/summary.json (how they compare with the
+    /// log's, and with its ground truth) and OUT/NAME_replay.svg. Exit 0, 2 bad input (a log
+    /// that is not replayable, cut off or corrupt), 3 could not write.
+    Replay {
+        /// The recorded log (MCAP).
+        log: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// A follower configuration file over the log's (follower/follower.default.toml's keys).
+        #[arg(long, value_name = "FILE")]
+        config: Option<PathBuf>,
+        /// One configuration value over that, e.g. `--set gait.period_s=0.35` (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Join the folders of a sweep's shards into one (OUT/trials.jsonl in trial order, and the
     /// report); refuses folders of different sweeps. Exit 0, 2 bad input, 3 could not write.
@@ -169,6 +192,7 @@ fn main() -> ExitCode {
             go2_dds,
             iface,
             domain,
+            live,
         } => {
             let scenario = match Scenario::from_file_with(&file, &set) {
                 Ok(s) => s,
@@ -186,7 +210,15 @@ fn main() -> ExitCode {
                 ..DistributedOptions::default()
             });
             let options = RunOptions { backend, seed, out_dir: out, progress: true, distributed };
-            match runner::run(&scenario, &options) {
+            let run = match live.options(&scenario.name()) {
+                Ok(None) => runner::run(&scenario, &options),
+                Ok(Some(live)) => match run_live(&scenario, &options, &live) {
+                    Ok(run) => run,
+                    Err(code) => return code,
+                },
+                Err(e) => return fail(2, &e),
+            };
+            match run {
                 Ok(summary) => {
                     println!(
                         "{}: {} ({:.3} s simulated, {:.1}× real time)",
@@ -249,6 +281,28 @@ fn main() -> ExitCode {
             match sweep::run_sweep(&options) {
                 Ok(summary) => {
                     print_sweep(&summary, &options.out);
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(e.exit_code(), &e),
+            }
+        }
+        Command::Replay { log, out, config, set } => {
+            let options = ReplayOptions { log, out_dir: out, config, overrides: set };
+            match replay::replay(&options) {
+                Ok(summary) => {
+                    for (name, robot) in &summary.robots {
+                        let c = &robot.commands;
+                        println!(
+                            "{name}: {} ticks replayed; commands {} of {} identical to the log's \
+                             (largest difference {:.3e}); estimates {} of {} identical",
+                            robot.ticks,
+                            c.identical,
+                            c.compared,
+                            c.max_abs_diff,
+                            robot.estimates.identical,
+                            robot.estimates.compared
+                        );
+                    }
                     ExitCode::SUCCESS
                 }
                 Err(e) => fail(e.exit_code(), &e),
@@ -347,6 +401,32 @@ fn print_sweep(summary: &sweep::report::SweepSummary, out: &std::path::Path) {
         summary.passed,
         out.join("report.html").display()
     );
+}
+
+/// Runs `scenario` served live; the run's result, or how the process ends (the server could not
+/// start, or SIGINT stopped the run: exit 130 once its files are written).
+fn run_live(
+    scenario: &tandem_scenarios::scenario::ValidScenario,
+    options: &RunOptions,
+    live: &tandem_shared::live::LiveOptions,
+) -> Result<Result<tandem_scenarios::summary::Summary, runner::RunError>, ExitCode> {
+    let mut server = tandem_shared::live::LiveServer::start(live).map_err(|e| fail(2, &e))?;
+    let stop = tandem_shared::recorder::shutdown_flag().map_err(|e| fail(3, &e))?;
+    // The address on standard output, for a program that started this one (port 0).
+    println!("live: {}", server.url());
+    let run =
+        runner::run_live(scenario, options, runner::Live { server: &mut server, stop: &stop });
+    let (published, dropped) = (server.published(), server.dropped());
+    server.stop();
+    eprintln!("live view: {published} messages published, {dropped} dropped");
+    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+        if let Err(e) = &run {
+            eprintln!("error: {e}");
+        }
+        eprintln!("stopped by a signal");
+        return Err(ExitCode::from(130));
+    }
+    Ok(run)
 }
 
 fn fail(code: u8, error: &dyn std::fmt::Display) -> ExitCode {

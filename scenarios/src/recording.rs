@@ -33,6 +33,7 @@ pub struct RobotChannels {
     joints: Channel<JointState>,
     command: Channel<tandem_msgs::JointCommand>,
     imu: Channel<Imu>,
+    tick_input: Channel<tandem_msgs::TickInput>,
     lidar: Option<Channel<PointCloud2>>,
     odometry: Channel<Odometry>,
     contacts: Channel<tandem_msgs::FootContacts>,
@@ -111,6 +112,11 @@ impl Recording {
         Ok(Self { log: McapRecorder::create(&partial)?, partial, path: out_dir.join("run.mcap") })
     }
 
+    /// Feeds the live view `sink` as well: every channel and message of the log.
+    pub fn live(&mut self, sink: tandem_shared::live::LiveSink) -> Result<(), RunError> {
+        Ok(self.log.live(sink)?)
+    }
+
     /// Robot `name`'s channels, with a LiDAR channel when it has a LiDAR. The channels are
     /// opened in a fixed order, so equal runs write equal files.
     pub fn robot(&mut self, name: &str, lidar: bool) -> Result<RobotChannels, RunError> {
@@ -121,6 +127,7 @@ impl Recording {
             joints: log.channel(&topic("joint_states"))?,
             command: log.channel(&topic("joint_command"))?,
             imu: log.channel(&topic("imu"))?,
+            tick_input: log.channel(&topic("tick_input"))?,
             lidar: if lidar { Some(log.channel(&topic("lidar"))?) } else { None },
             odometry: log.channel(&truth("odometry"))?,
             contacts: log.channel(&truth("foot_contacts"))?,
@@ -171,6 +178,30 @@ impl Recording {
     ) -> Result<(), RunError> {
         let message = robot_port::joint_command_message(t, command);
         Ok(self.log.write(&robot.command, nanos(t), &message)?)
+    }
+
+    /// What the controller's tick at `t` took in, exactly (`/NAME/tick_input`, which a replay
+    /// runs again).
+    pub fn tick_input(
+        &mut self,
+        robot: &RobotChannels,
+        t: f64,
+        sensors: &tandem_follower::port::Sensors,
+        leader: &tandem_follower::port::LeaderInput,
+    ) -> Result<(), RunError> {
+        Ok(self.log.write(&robot.tick_input, nanos(t), &robot_port::tick_input(sensors, leader))?)
+    }
+
+    /// Records robot `name`'s follower configuration and model (`go2` or a model file), for a
+    /// replay to build the same controller.
+    pub fn follower(
+        &mut self,
+        name: &str,
+        model: &str,
+        config: &tandem_follower::config::FollowerConfig,
+    ) -> Result<(), RunError> {
+        let metadata = robot_port::follower_metadata(name, model, config);
+        Ok(self.log.metadata(robot_port::FOLLOWER_METADATA, metadata)?)
     }
 
     /// The IMU reading taken at `t`.

@@ -6,7 +6,7 @@
 
 use crate::admittance_response::AdmittanceResponse;
 use crate::clearance::Clearance;
-use crate::controller::{self, Controller, ControllerError, LeaderInput};
+use crate::controller::{self, Controller, ControllerError, LeaderInput, Sensors};
 use crate::distributed::{DistributedError, FollowerProcess, Team};
 use crate::figures::{self, RobotPlot, RodPlot};
 use crate::latency::LatencyLine;
@@ -28,12 +28,14 @@ use crate::tracking::{Tracking, TruthSample};
 use crate::twin::SportTwin;
 use nalgebra::{Isometry3, Point3, Rotation2, Translation3, Vector2, Vector3};
 use std::path::PathBuf;
-use std::time::Instant;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 use tandem_follower::Configuration;
 use tandem_follower::model::RobotModel;
 use tandem_follower::port::{ControllerFailure, Telemetry};
 use tandem_leader::script::CommandScript;
 use tandem_shared::command::JointCommand;
+use tandem_shared::live::LiveServer;
 use tandem_shared::msg::tandem_msgs::Scalars;
 use tandem_shared::recorder::{Channel, RecorderError};
 use tandem_shared::transport::TransportError;
@@ -223,6 +225,49 @@ fn site(model: &RobotModel, name: &str) -> Isometry3<f64> {
 
 /// Runs a scenario and writes its outputs.
 pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, RunError> {
+    run_watched(scenario, options, None)
+}
+
+/// A live view a run feeds ([`run_live`]).
+pub struct Live<'a> {
+    /// The server; the run's log feeds its sink.
+    pub server: &'a mut LiveServer,
+    /// Set (by SIGINT, say) to stop waiting for a viewer, or to end the run early: the log, the
+    /// plots and the summary are still written, of what ran.
+    pub stop: &'a AtomicBool,
+}
+
+/// As [`run`], also serving the log to a live view: once every channel is advertised, the run
+/// waits for a client to subscribe (printing the address), then runs at real time (the
+/// simulation's clock paced to the wall's), so that a person watches it as it happens.
+/// Everything written is what [`run`] writes, bit for bit.
+pub fn run_live(
+    scenario: &ValidScenario,
+    options: &RunOptions,
+    live: Live<'_>,
+) -> Result<Summary, RunError> {
+    run_watched(scenario, options, Some(live))
+}
+
+/// Waits for a live view's first subscription, or `stop`; false if stopped.
+fn wait_for_viewer(live: &Live<'_>) -> bool {
+    eprintln!("live view at {}: waiting for a Foxglove client to subscribe", live.server.url());
+    while live.server.subscriptions() == 0 {
+        if live.stop.load(Ordering::Relaxed) {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // A client subscribes to its channels one message after another: a moment for the rest.
+    std::thread::sleep(Duration::from_millis(300));
+    true
+}
+
+fn run_watched(
+    scenario: &ValidScenario,
+    options: &RunOptions,
+    mut live: Option<Live<'_>>,
+) -> Result<Summary, RunError> {
     let wall = Instant::now();
     let seed = options.seed.unwrap_or(scenario.seed);
     let twin = options.distributed.as_ref().is_some_and(|d| d.go2_dds.is_some());
@@ -233,6 +278,9 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
     std::fs::create_dir_all(&options.out_dir)
         .map_err(|source| RunError::Output { path: options.out_dir.clone(), source })?;
     let mut log = Recording::create(&options.out_dir)?;
+    if let Some(sink) = live.as_mut().and_then(|live| live.server.sink()) {
+        log.live(sink)?;
+    }
     let dt = world.dt;
     // Per robot, the leader robot its leader process drives (distributed runs only).
     let drives: Vec<Option<usize>> = match &options.distributed {
@@ -287,8 +335,18 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
     let mut last_progress = Instant::now();
     let mut stop_at: Option<u64> = None;
     let mut step = 0;
-    while step < total_steps && stop_at.is_none_or(|s| step < s) {
+    let watched = live.as_ref().is_none_or(wait_for_viewer);
+    let paced_from = Instant::now();
+    let stopped = || live.as_ref().is_some_and(|live| live.stop.load(Ordering::Relaxed));
+    while watched && step < total_steps && stop_at.is_none_or(|s| step < s) && !stopped() {
         let t = step as f64 * dt;
+        if live.is_some() {
+            // Real time for the viewer: never ahead of the wall clock.
+            let ahead = t - paced_from.elapsed().as_secs_f64();
+            if ahead > 1e-3 {
+                std::thread::sleep(Duration::from_secs_f64(ahead));
+            }
+        }
         // The robot port: readings in, commands out, motors apply them.
         for (i, robot) in robots.iter_mut().enumerate() {
             let state = sim.robot_state(i);
@@ -297,7 +355,8 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
                 log.joints(&robot.channels, t, readings)?;
             }
             if robot.control_gate.fires(step) {
-                robot.control(t, &state)?;
+                let (sensors, leader) = robot.control(t, &state)?;
+                log.tick_input(&robot.channels, t, &sensors, &leader)?;
                 log.command(&robot.channels, t, &robot.command)?;
             }
             robot.port.actuate(sim.as_mut(), &state, engage_steps + step, &robot.command);
@@ -334,7 +393,10 @@ pub fn run(scenario: &ValidScenario, options: &RunOptions) -> Result<Summary, Ru
             {
                 let trunk = sim.body_pose(BodyRef::Trunk(i));
                 lidar.scan(sim.as_ref(), &trunk, &mut points);
-                robot.controller.lidar(t, &points);
+                // The cloud's time is its stamp's, as a robot's cloud over the wire gives it, so
+                // that a replay of the log hands the controller the very same time.
+                let stamp = tandem_shared::msg::builtin_interfaces::Time::from_seconds(t);
+                robot.controller.lidar(stamp.to_seconds(), &points);
                 log.lidar(&robot.channels, t, &points)?;
             }
             let contacts = sim.foot_contacts(i);
@@ -545,7 +607,9 @@ fn engage(
             robot.port.sample_joints(&state);
             match &holds[i] {
                 Some(hold) => robot.command = *hold,
-                None if robot.control_gate.fires(step) => robot.control(0.0, &state)?,
+                None if robot.control_gate.fires(step) => {
+                    robot.control(0.0, &state)?;
+                }
                 None => {}
             }
             robot.port.actuate(sim, &state, step, &robot.command);
@@ -606,6 +670,13 @@ impl RobotRun {
                 (LidarSensor::new(site(&spec.model, "lidar"), l), Gate::new(l.rate_hz, dt))
             });
         let payload_kg: f64 = spec.payloads.iter().map(|p| p.mass).sum();
+        if let Some(config) = &built.config {
+            let model = match scenario_robot.model.as_str() {
+                "go2" => "go2".to_string(),
+                file => scenario.resolve(file).display().to_string(),
+            };
+            log.follower(&spec.name, &model, config)?;
+        }
         let commands = match team {
             Some(team) if drives.contains(&Some(i)) => {
                 // The follower that drives it, by its index among the followers.
@@ -653,9 +724,10 @@ impl RobotRun {
         })
     }
 
-    /// One controller tick at `t` on the port's sensors and the leader's command; a controller
-    /// that can no longer control, or answers with a non-finite command, ends the run.
-    fn control(&mut self, t: f64, state: &RobotState) -> Result<(), RunError> {
+    /// One controller tick at `t` on the port's sensors and the leader's command, which it
+    /// returns (for the log); a controller that can no longer control, or answers with a
+    /// non-finite command, ends the run.
+    fn control(&mut self, t: f64, state: &RobotState) -> Result<(Sensors, LeaderInput), RunError> {
         if let Commands::Sport(twin) = &mut self.commands {
             twin.publish(t, state).map_err(|e| {
                 RunError::Team(crate::distributed::DistributedError::Twin(e.into()))
@@ -672,7 +744,7 @@ impl RobotRun {
             Some(failure) => {
                 Err(RunError::Controller { robot: self.name.clone(), time: t, failure })
             }
-            None => Ok(()),
+            None => Ok((sensors, leader)),
         }
     }
 

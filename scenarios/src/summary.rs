@@ -135,7 +135,7 @@ impl TrunkStats {
 }
 
 /// Writes a file through a temporary name, so that a reader never sees half of it.
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, bytes)
         .and_then(|()| std::fs::rename(&tmp, path))

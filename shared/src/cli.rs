@@ -22,6 +22,46 @@ pub struct CommonArgs {
     pub bridge: Option<String>,
 }
 
+/// The live view's flags (`--live`, [`crate::live`]), the same on every program that has one.
+#[cfg(feature = "live")]
+#[derive(Debug, Clone, PartialEq, Eq, clap::Args)]
+pub struct LiveArgs {
+    /// Serve a live view to Foxglove (its WebSocket protocol: open Foxglove, "Open connection",
+    /// the printed address): every recorded topic as it is written, read-only. On loopback
+    /// port 8765 unless ADDR is given (port 0 picks a free one); beyond loopback only over TLS,
+    /// with --live-cert and --live-key.
+    #[arg(
+        long,
+        value_name = "ADDR",
+        num_args = 0..=1,
+        default_missing_value = "127.0.0.1:8765"
+    )]
+    pub live: Option<std::net::SocketAddr>,
+    /// With --live: the server's certificate (PEM), e.g. one `tandem-leader pki issue --host`
+    /// made for this machine's address; the live view then only takes `wss://`.
+    #[arg(long, value_name = "FILE", requires = "live", requires = "live_key")]
+    pub live_cert: Option<PathBuf>,
+    /// With --live-cert: its private key (PKCS#8 PEM).
+    #[arg(long, value_name = "FILE", requires = "live_cert")]
+    pub live_key: Option<PathBuf>,
+}
+
+#[cfg(feature = "live")]
+impl LiveArgs {
+    /// The live view's options, the server named `name`; `None` without --live.
+    pub fn options(
+        &self,
+        name: &str,
+    ) -> Result<Option<crate::live::LiveOptions>, crate::live::LiveError> {
+        let Some(address) = self.live else { return Ok(None) };
+        let tls = match (&self.live_cert, &self.live_key) {
+            (Some(cert), Some(key)) => Some(crate::live::LiveTls::read(cert, key)?),
+            _ => None,
+        };
+        Ok(Some(crate::live::LiveOptions { address, tls, name: name.to_owned() }))
+    }
+}
+
 impl CommonArgs {
     /// The certificate and key of node `name` from --tls-dir, checked (no CA key, no other
     /// node's key, a key only its owner reads); `None` without --tls-dir.
@@ -52,6 +92,30 @@ mod tests {
                 .common;
         assert_eq!(parsed.team, "t");
         assert_eq!(parsed.bridge.as_deref(), Some("sim"));
+    }
+
+    #[cfg(feature = "live")]
+    #[test]
+    fn live_defaults_to_loopback_and_takes_an_address() {
+        #[derive(Parser)]
+        struct Live {
+            #[command(flatten)]
+            live: LiveArgs,
+        }
+        let parse = |args: &[&str]| Live::try_parse_from(args).map(|p| p.live);
+        assert_eq!(parse(&["p"]).unwrap().live, None, "off by default");
+        let address = parse(&["p", "--live"]).unwrap().live.unwrap();
+        assert!(address.ip().is_loopback() && address.port() == 8765, "{address}");
+        let address = parse(&["p", "--live", "0.0.0.0:9000"]).unwrap().live.unwrap();
+        assert_eq!(address.to_string(), "0.0.0.0:9000");
+        assert!(parse(&["p", "--live-cert", "c.pem", "--live-key", "k.pem"]).is_err());
+        assert!(parse(&["p", "--live", "--live-cert", "c.pem"]).is_err(), "a key too");
+        let error = parse(&["p", "--live", "--live-cert", "/nonexistent/c.pem", "--live-key", "k"])
+            .unwrap()
+            .options("x")
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("/nonexistent/c.pem"), "{error}");
     }
 
     #[test]

@@ -19,6 +19,8 @@ pub mod dds;
 pub mod go2;
 pub mod keys;
 pub mod link;
+#[cfg(feature = "live")]
+pub mod live;
 pub mod msg;
 #[cfg(feature = "zenoh")]
 pub mod pki;

@@ -145,6 +145,9 @@ pub struct RunArgs {
     /// (1: every tick, what a replay needs; 0: none).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub record_every: u64,
+    /// The live view of the recording (needs --record).
+    #[command(flatten)]
+    pub live: tandem_shared::cli::LiveArgs,
     /// Stop after this long on the robot's clock [s]; run until SIGINT otherwise.
     #[arg(long, value_name = "SECONDS")]
     pub duration_s: Option<f64>,
@@ -271,7 +274,11 @@ impl RunArgs {
                 path.display()
             );
         }
+        if self.live.live.is_some() && self.record.is_none() {
+            anyhow::bail!("--live serves the run's recording: give --record FILE too");
+        }
         Ok(crate::process::runtime::RuntimeOptions {
+            live: self.live.options(&self.name)?,
             robot: self.name.clone(),
             transport,
             record: self.record.clone(),

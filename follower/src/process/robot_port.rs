@@ -113,6 +113,69 @@ pub fn sensors(joints: &JointState, imu: &Imu) -> Result<Sensors, PortError> {
     })
 }
 
+/// What a tick took in, as the message that records it exactly
+/// (`tandem_msgs/TickInput`): no value is rounded or renormalised.
+pub fn tick_input(sensors: &Sensors, leader: &crate::port::LeaderInput) -> tandem_msgs::TickInput {
+    let q = sensors.imu.orientation.quaternion();
+    let c = &leader.command;
+    tandem_msgs::TickInput {
+        header: Header::new(Time::from_seconds(sensors.time_s), ""),
+        time_s: sensors.time_s,
+        joint_position: sensors.joints.position,
+        joint_velocity: sensors.joints.velocity,
+        joint_torque: sensors.joints.torque,
+        imu_orientation: geometry_msgs::Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
+        imu_angular_velocity: vector3(&sensors.imu.angular_velocity),
+        imu_specific_force: vector3(&sensors.imu.specific_force),
+        foot_force: sensors.foot_force,
+        motor_temperature_c: sensors.motor_temperature_c,
+        leader_command: geometry_msgs::Vector3 { x: c.vx, y: c.vy, z: c.yaw_rate },
+        leader_age_s: leader.age_s,
+    }
+}
+
+/// The name of the MCAP metadata record that says which controller a log's ticks ran
+/// ([`follower_metadata`]).
+pub const FOLLOWER_METADATA: &str = "tandem.follower";
+
+/// What a log records of a follower besides its ticks, so that a replay builds the same
+/// controller: its robot's name, its model (`go2`, or a model file's path) and its whole
+/// configuration as TOML (every key, so that later defaults do not change a replay).
+pub fn follower_metadata(
+    robot: &str,
+    model: &str,
+    config: &crate::config::FollowerConfig,
+) -> std::collections::BTreeMap<String, String> {
+    let toml = toml::to_string(config).expect("a configuration is plain TOML data");
+    [("robot", robot.to_owned()), ("model", model.to_owned()), ("config", toml)]
+        .into_iter()
+        .map(|(k, v)| (k.to_owned(), v))
+        .collect()
+}
+
+/// The sensors and leader input a recorded tick took in ([`tick_input`]'s inverse, exactly).
+pub fn from_tick_input(input: &tandem_msgs::TickInput) -> (Sensors, crate::port::LeaderInput) {
+    let o = &input.imu_orientation;
+    let sensors = Sensors {
+        time_s: input.time_s,
+        joints: JointReadings {
+            position: input.joint_position,
+            velocity: input.joint_velocity,
+            torque: input.joint_torque,
+        },
+        imu: ImuReading {
+            orientation: UnitQuaternion::new_unchecked(Quaternion::new(o.w, o.x, o.y, o.z)),
+            angular_velocity: from_vector3(&input.imu_angular_velocity),
+            specific_force: from_vector3(&input.imu_specific_force),
+        },
+        foot_force: input.foot_force,
+        motor_temperature_c: input.motor_temperature_c,
+    };
+    let c = &input.leader_command;
+    let command = tandem_shared::command::VelocityCommand { vx: c.x, vy: c.y, yaw_rate: c.z };
+    (sensors, crate::port::LeaderInput { command, age_s: input.leader_age_s })
+}
+
 /// The joint command as a message stamped `time_s`.
 pub fn joint_command_message(time_s: f64, command: &JointCommand) -> tandem_msgs::JointCommand {
     tandem_msgs::JointCommand {
@@ -442,6 +505,43 @@ mod tests {
             specific_force: Vector3::new(0.1, 0.2, 9.7),
         };
         (joints, imu)
+    }
+
+    #[test]
+    fn a_tick_input_survives_its_message_bit_for_bit() {
+        let (joints, imu) = readings();
+        // A time the nanosecond stamp cannot hold, a quaternion off unit length, no leader.
+        let sensors = Sensors {
+            time_s: 0.1 + 0.2,
+            joints,
+            imu: ImuReading {
+                orientation: UnitQuaternion::new_unchecked(Quaternion::new(0.9, 0.1, 0.2, 0.3)),
+                ..imu
+            },
+            foot_force: [1.0, 2.0, 3.0, 4.0],
+            motor_temperature_c: std::array::from_fn(|i| 30.0 + i as f64),
+        };
+        for leader in [
+            crate::port::LeaderInput::NONE,
+            crate::port::LeaderInput {
+                command: tandem_shared::command::VelocityCommand {
+                    vx: 0.3,
+                    vy: -0.1,
+                    yaw_rate: 1.0 / 3.0,
+                },
+                age_s: 0.012,
+            },
+        ] {
+            let message = tick_input(&sensors, &leader);
+            let decoded = tandem_shared::msg::Message::from_cdr(
+                &tandem_shared::msg::Message::to_cdr(&message),
+            )
+            .unwrap();
+            let (back, back_leader) = from_tick_input(&decoded);
+            assert_eq!(back.time_s.to_bits(), sensors.time_s.to_bits());
+            assert_eq!(back.imu.orientation.coords, sensors.imu.orientation.coords);
+            assert_eq!((back, back_leader), (sensors, leader));
+        }
     }
 
     #[test]

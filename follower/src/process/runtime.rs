@@ -37,7 +37,7 @@ use crate::port::{Controller, LeaderInput, Sensors, Telemetry, TickCounters};
 use crate::process::go2::{Go2Options, Go2Robot};
 use crate::process::robot::RobotPort;
 use crate::process::robot_port::{
-    MAX_SENSOR_LEAP_S, RobotClient, imu, joint_command_message, joint_state, vector3,
+    self, MAX_SENSOR_LEAP_S, RobotClient, imu, joint_command_message, joint_state, vector3,
 };
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
@@ -48,13 +48,14 @@ use std::time::{Duration, Instant};
 use tandem_shared::command::{JointCommand, VelocityCommand};
 use tandem_shared::keys::Topic;
 use tandem_shared::link::{CommandVerdict, LinkCounts, LinkMonitor};
+use tandem_shared::live::LiveServer;
 use tandem_shared::msg::builtin_interfaces::Time;
 use tandem_shared::msg::geometry_msgs::{Twist, TwistStamped, Wrench, WrenchStamped};
 use tandem_shared::msg::sensor_msgs::{Imu, JointState};
 use tandem_shared::msg::std_msgs::Header;
 use tandem_shared::msg::tandem_msgs::{self, CbfState, CommandReceived, GaitState, Heartbeat};
 use tandem_shared::recorder::{
-    Channel, RecorderError, RecorderHandle, RecorderOptions, RecorderThread,
+    Channel, McapRecorder, RecorderError, RecorderHandle, RecorderOptions, RecorderThread,
 };
 use tandem_shared::transport::{
     Node, Publisher, RejectedCommands, Subscription, TransportConfig, TransportError,
@@ -103,6 +104,9 @@ pub enum RuntimeError {
     /// The recording.
     #[error(transparent)]
     Recorder(#[from] RecorderError),
+    /// The live view could not start (the port is taken, the certificate unreadable).
+    #[error(transparent)]
+    Live(#[from] tandem_shared::live::LiveError),
     /// The robot port: the robot cannot be reached or driven (a DDS error, a refused
     /// engagement, the watchdog, a guard).
     #[error("robot: {0}")]
@@ -125,6 +129,8 @@ pub struct RuntimeOptions {
     pub duration_s: Option<f64>,
     /// Record the sensors and joint command of every this-many-th tick (1: all; 0: none).
     pub record_every: u64,
+    /// Serve the recording as it is written to a live view (Foxglove), if given.
+    pub live: Option<tandem_shared::live::LiveOptions>,
     /// The robot port: a robot over Zenoh, or a Go2 over DDS.
     pub port: RobotChoice,
 }
@@ -164,6 +170,8 @@ pub struct RunReport {
     pub answers_repeated: u64,
     /// Robot time at the end [s].
     pub time_s: f64,
+    /// The live view's messages published and dropped (its queue full), with `--live`.
+    pub live: Option<(u64, u64)>,
     /// The wall time between one tick's start and the next's: the loop's period and its
     /// jitter.
     pub periods: PeriodHistogram,
@@ -398,15 +406,29 @@ struct Recording {
     cbf: Channel<CbfState>,
     joint_states: Channel<JointState>,
     imu: Channel<Imu>,
+    tick_input: Channel<tandem_msgs::TickInput>,
     joint_command: Channel<tandem_msgs::JointCommand>,
     commands: Channel<CommandReceived>,
     heartbeats: Channel<Heartbeat>,
 }
 
 impl Recording {
-    fn open(path: &Path, robot: &str) -> Result<Self, RecorderError> {
+    /// Opens the file (which must not exist), records what replaying it needs of the
+    /// controller ([`robot_port::follower_metadata`]), and feeds `live` too if given.
+    fn open(
+        path: &Path,
+        robot: &str,
+        config: &FollowerConfig,
+        live: Option<&mut LiveServer>,
+    ) -> Result<Self, RecorderError> {
         let options = RecorderOptions { sync: true, create_new: true, ..Default::default() };
-        let thread = RecorderThread::spawn(path, options)?;
+        let mut recorder = McapRecorder::create_new(path)?;
+        let metadata = robot_port::follower_metadata(robot, "go2", config);
+        recorder.metadata(robot_port::FOLLOWER_METADATA, metadata)?;
+        if let Some(sink) = live.and_then(LiveServer::sink) {
+            recorder.live(sink)?;
+        }
+        let thread = RecorderThread::start(recorder, options)?;
         let handle = thread.handle();
         let topic = |t: &str| format!("/{robot}/{t}");
         Ok(Recording {
@@ -417,6 +439,7 @@ impl Recording {
             cbf: handle.channel(&topic("cbf_state"))?,
             joint_states: handle.channel(&topic("joint_states"))?,
             imu: handle.channel(&topic("imu"))?,
+            tick_input: handle.channel(&topic("tick_input"))?,
             joint_command: handle.channel(&topic("joint_command"))?,
             commands: handle.channel(&topic("cmd_vel_received"))?,
             heartbeats: handle.channel(&topic("heartbeat"))?,
@@ -443,6 +466,8 @@ impl Recording {
             &joint_state(tick.time_s, &tick.sensors.joints),
         );
         let _ = self.handle.write(&self.imu, t, &imu(tick.time_s, &tick.sensors.imu));
+        let input = robot_port::tick_input(&tick.sensors, &tick.leader);
+        let _ = self.handle.write(&self.tick_input, t, &input);
         let command = joint_command_message(tick.time_s, &tick.command);
         let _ = self.handle.write(&self.joint_command, t, &command);
     }
@@ -453,6 +478,7 @@ impl Recording {
 struct TickSample {
     time_s: f64,
     sensors: Sensors,
+    leader: LeaderInput,
     command: JointCommand,
 }
 
@@ -620,8 +646,12 @@ pub fn run(
     let follower = Follower::new(config.clone(), model)?;
     let node = Node::open(&options.transport)?;
     // Everything that can fail before the robot port exists: a failure later is damped.
+    let mut live = options.live.as_ref().map(LiveServer::start).transpose()?;
+    if let Some(live) = &live {
+        eprintln!("tandem-follower: live view at {}", live.url());
+    }
     let recording = match &options.record {
-        Some(path) => Some(Recording::open(path, &options.robot)?),
+        Some(path) => Some(Recording::open(path, &options.robot, &config, live.as_mut())?),
         None => None,
     };
     let link_recording = recording.as_ref().map(Recording::link);
@@ -656,6 +686,11 @@ pub fn run(
         }
     }
     let _ = node.close();
+    report.live = live.map(|live| {
+        let counts = (live.published(), live.dropped());
+        live.stop();
+        counts
+    });
     Ok(report)
 }
 
@@ -762,7 +797,7 @@ fn control_loop<P: RobotPort>(
             && options.record_every > 0
             && follower.report().counters.ticks.is_multiple_of(options.record_every)
         {
-            let tick = TickSample { time_s: now, sensors, command };
+            let tick = TickSample { time_s: now, sensors, leader: input, command };
             if queues.ticks.try_send(tick).is_err() {
                 report.telemetry_dropped += 1;
             }

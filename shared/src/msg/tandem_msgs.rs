@@ -2,7 +2,7 @@
 //! text is written here (with comments: it is the only documentation a bag viewer shows) and
 //! travels in every MCAP file's schema, so any ROS 2 tool can decode them without tandem.
 
-use super::geometry_msgs::Vector3;
+use super::geometry_msgs::{Quaternion, Vector3};
 use super::std_msgs::Header;
 use super::{Definition, Message};
 use crate::cdr::{CdrError, CdrReader, CdrWriter};
@@ -655,6 +655,102 @@ uint8 verdict
             vy: r.read()?,
             yaw_rate: r.read()?,
             verdict: r.read()?,
+        })
+    }
+}
+
+/// `tandem_msgs/msg/TickInput`: everything one control tick of the follower took in, each value
+/// exactly as the tick saw it (its sensors and the leader's command with its age), recorded at
+/// every tick so that `tandem-scenarios replay` can run the same ticks again.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TickInput {
+    /// The tick's time (`stamp`, rounded to nanoseconds) and no frame.
+    pub header: Header,
+    /// The sensors' time on the robot's clock, exactly [s].
+    pub time_s: f64,
+    /// Joint angles [rad], in tandem's joint order.
+    pub joint_position: [f64; 12],
+    /// Joint rates [rad/s].
+    pub joint_velocity: [f64; 12],
+    /// Motor torques [N·m].
+    pub joint_torque: [f64; 12],
+    /// The IMU's attitude, IMU frame to world (not renormalized).
+    pub imu_orientation: Quaternion,
+    /// The IMU's angular velocity, in its frame [rad/s].
+    pub imu_angular_velocity: Vector3,
+    /// The IMU's specific force, in its frame [m/s²].
+    pub imu_specific_force: Vector3,
+    /// The foot force sensors, FL, FR, RL, RR (uncalibrated counts; 0 where there are none).
+    pub foot_force: [f64; 4],
+    /// Each motor's temperature [°C] (0 where the robot does not report it).
+    pub motor_temperature_c: [f64; 12],
+    /// The leader's velocity command in the base frame: `x` forward and `y` leftward [m/s],
+    /// `z` the yaw rate [rad/s].
+    pub leader_command: Vector3,
+    /// Seconds since that command arrived (infinite when none has).
+    pub leader_age_s: f64,
+}
+
+impl Message for TickInput {
+    const TYPE: &'static str = "tandem_msgs/msg/TickInput";
+    const DEFINITION: &'static str = "\
+# Everything one control tick of the follower took in, each value exactly as the tick saw it:
+# its sensors and the leader's command with its age. Recorded at every tick, so that a replay
+# runs the same ticks again.
+# header.stamp is time_s rounded to nanoseconds; no frame.
+std_msgs/Header header
+# The sensors' time on the robot's clock, exactly [s].
+float64 time_s
+# Joint angles [rad], rates [rad/s] and motor torques [N m], in tandem's joint order.
+float64[12] joint_position
+float64[12] joint_velocity
+float64[12] joint_torque
+# The IMU: attitude (IMU frame to world, not renormalized), angular velocity [rad/s] and
+# specific force [m/s^2] in its frame.
+geometry_msgs/Quaternion imu_orientation
+geometry_msgs/Vector3 imu_angular_velocity
+geometry_msgs/Vector3 imu_specific_force
+# The foot force sensors FL, FR, RL, RR (uncalibrated counts; 0 where there are none).
+float64[4] foot_force
+# Each motor's temperature [C] (0 where the robot does not report it).
+float64[12] motor_temperature_c
+# The leader's velocity command in the base frame: x forward, y leftward [m/s], z the yaw
+# rate [rad/s]; and seconds since it arrived (infinite when none has).
+geometry_msgs/Vector3 leader_command
+float64 leader_age_s
+";
+    const FIELD_TYPES: &'static [Definition] =
+        &[Definition::of::<Header>(), Definition::of::<Quaternion>(), Definition::of::<Vector3>()];
+
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        w.write(self.time_s);
+        w.write_array(&self.joint_position);
+        w.write_array(&self.joint_velocity);
+        w.write_array(&self.joint_torque);
+        self.imu_orientation.write(w);
+        self.imu_angular_velocity.write(w);
+        self.imu_specific_force.write(w);
+        w.write_array(&self.foot_force);
+        w.write_array(&self.motor_temperature_c);
+        self.leader_command.write(w);
+        w.write(self.leader_age_s);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self {
+            header: Header::read(r)?,
+            time_s: r.read()?,
+            joint_position: r.read_array()?,
+            joint_velocity: r.read_array()?,
+            joint_torque: r.read_array()?,
+            imu_orientation: Quaternion::read(r)?,
+            imu_angular_velocity: Vector3::read(r)?,
+            imu_specific_force: Vector3::read(r)?,
+            foot_force: r.read_array()?,
+            motor_temperature_c: r.read_array()?,
+            leader_command: Vector3::read(r)?,
+            leader_age_s: r.read()?,
         })
     }
 }

@@ -86,6 +86,15 @@ pub enum RecorderError {
         /// The topic.
         topic: String,
     },
+    /// A channel could not be advertised to the live view ([`McapRecorder::live`]).
+    #[cfg(feature = "live")]
+    #[error("recording {}: {source}", path.display())]
+    Live {
+        /// The file being written.
+        path: PathBuf,
+        /// Why.
+        source: crate::live::LiveError,
+    },
     /// A [`Channel`] from another recorder was passed to [`McapRecorder::write`]. (A
     /// [`RecorderHandle`] reports this as [`Dropped::ForeignChannel`] instead.)
     #[error("channel for topic {topic} does not belong to the recorder of {}", path.display())]
@@ -175,6 +184,7 @@ impl RecordingSummary {
 #[derive(Debug)]
 struct TopicState {
     topic: String,
+    type_name: &'static str,
     messages: u64,
 }
 
@@ -196,13 +206,16 @@ pub struct McapRecorder {
     /// The file again, to sync what the writer has flushed.
     file: File,
     writer: mcap::Writer<BufWriter<File>>,
-    /// Schema id per message type, so channels of one type share one schema record.
-    schemas: HashMap<&'static str, u16>,
+    /// Schema id and text per message type, so channels of one type share one schema record.
+    schemas: HashMap<&'static str, (u16, String)>,
     /// Index into `topics` per topic name.
     topic_index: HashMap<String, usize>,
     topics: Vec<TopicState>,
     /// Reused for every message, so that writing allocates nothing once it has grown.
     buffer: CdrWriter,
+    /// The live view this recording feeds, if any ([`Self::live`]).
+    #[cfg(feature = "live")]
+    live: Option<crate::live::LiveSink>,
 }
 
 impl std::fmt::Debug for McapRecorder {
@@ -252,6 +265,8 @@ impl McapRecorder {
             topic_index: HashMap::new(),
             topics: Vec::new(),
             buffer: CdrWriter::new(),
+            #[cfg(feature = "live")]
+            live: None,
         })
     }
 
@@ -283,13 +298,14 @@ impl McapRecorder {
             });
         }
         let schema_id = match self.schemas.get(type_name) {
-            Some(&id) => id,
+            Some(&(id, _)) => id,
             None => {
+                let text = schema();
                 let id = self
                     .writer
-                    .add_schema(type_name, "ros2msg", schema().as_bytes())
+                    .add_schema(type_name, "ros2msg", text.as_bytes())
                     .map_err(|source| self.mcap_error(source))?;
-                self.schemas.insert(type_name, id);
+                self.schemas.insert(type_name, (id, text));
                 id
             }
         };
@@ -298,9 +314,32 @@ impl McapRecorder {
             .add_channel(schema_id, topic, "cdr", &BTreeMap::new())
             .map_err(|source| self.mcap_error(source))?;
         let index = self.topics.len();
-        self.topics.push(TopicState { topic: topic.to_owned(), messages: 0 });
+        self.topics.push(TopicState { topic: topic.to_owned(), type_name, messages: 0 });
         self.topic_index.insert(topic.to_owned(), index);
+        #[cfg(feature = "live")]
+        self.advertise_live()?;
         Ok((index, id))
+    }
+
+    /// Feeds the live view `sink` from now on: every channel, registered already or later, is
+    /// advertised to it, and every message written is published to it as well (the same bytes,
+    /// at the same log time) while a client watches.
+    #[cfg(feature = "live")]
+    pub fn live(&mut self, sink: crate::live::LiveSink) -> Result<(), RecorderError> {
+        self.live = Some(sink);
+        self.advertise_live()
+    }
+
+    /// Advertises to the live view the channels it has not seen yet.
+    #[cfg(feature = "live")]
+    fn advertise_live(&mut self) -> Result<(), RecorderError> {
+        let Some(live) = &mut self.live else { return Ok(()) };
+        for topic in &self.topics[live.channels()..] {
+            let schema = &self.schemas[topic.type_name].1;
+            live.advertise(&topic.topic, topic.type_name, || schema.clone())
+                .map_err(|source| RecorderError::Live { path: self.path.clone(), source })?;
+        }
+        Ok(())
     }
 
     /// The typed channel for what [`Self::register`] returned.
@@ -331,7 +370,12 @@ impl McapRecorder {
             log_time_ns,
             self.buffer.as_bytes(),
         )
-        .map_err(|source| self.mcap_error(source))
+        .map_err(|source| self.mcap_error(source))?;
+        #[cfg(feature = "live")]
+        if let Some(live) = &self.live {
+            live.publish(channel.index, log_time_ns, self.buffer.as_bytes());
+        }
+        Ok(())
     }
 
     /// Writes an already encoded message on the channel at `index` (into `topics`) with MCAP id
@@ -344,7 +388,23 @@ impl McapRecorder {
         cdr: &[u8],
     ) -> Result<(), RecorderError> {
         write_message(&mut self.writer, &mut self.topics[index], id, log_time_ns, cdr)
-            .map_err(|source| self.mcap_error(source))
+            .map_err(|source| self.mcap_error(source))?;
+        #[cfg(feature = "live")]
+        if let Some(live) = &self.live {
+            live.publish(index, log_time_ns, cdr);
+        }
+        Ok(())
+    }
+
+    /// Writes a metadata record `name` (MCAP's key-value records, which readers list apart from
+    /// the messages): what the recording was made with.
+    pub fn metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), RecorderError> {
+        let metadata = mcap::records::Metadata { name: name.to_owned(), metadata: entries };
+        self.writer.write_metadata(&metadata).map_err(|source| self.mcap_error(source))
     }
 
     /// Ends the current chunk and hands everything written so far to the operating system, so

@@ -320,11 +320,21 @@ impl RecorderThread {
     /// calling thread so that failing to create it is reported here, and starts the writer
     /// thread.
     pub fn spawn(path: impl AsRef<Path>, options: RecorderOptions) -> Result<Self, RecorderError> {
-        let recorder = if options.create_new {
-            McapRecorder::create_new(path)?
-        } else {
-            McapRecorder::create(path)?
-        };
+        Self::start(Self::create(path.as_ref(), options)?, options)
+    }
+
+    fn create(path: &Path, options: RecorderOptions) -> Result<McapRecorder, RecorderError> {
+        match options.create_new {
+            true => McapRecorder::create_new(path),
+            false => McapRecorder::create(path),
+        }
+    }
+
+    /// Gives `recorder` its own thread, as [`Self::spawn`] does with the file it creates: for a
+    /// recording that starts with more than channels (metadata, a live view:
+    /// [`McapRecorder::metadata`], [`McapRecorder::live`]). `options.create_new` is not used
+    /// (the file exists already).
+    pub fn start(recorder: McapRecorder, options: RecorderOptions) -> Result<Self, RecorderError> {
         let shared = Arc::new(Shared {
             path: recorder.path().to_owned(),
             recorder: recorder.id,

@@ -18,7 +18,7 @@ use tandem_shared::msg::sensor_msgs::{CompressedImage, Imu, JointState, PointClo
 use tandem_shared::msg::std_msgs::{ColorRGBA, Header};
 use tandem_shared::msg::tandem_msgs::{
     CbfState, CommandReceived, FollowerStatus, FootContacts, GaitState, Heartbeat, JointCommand,
-    Scalars,
+    Scalars, TickInput,
 };
 use tandem_shared::msg::tf2_msgs::TFMessage;
 use tandem_shared::msg::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
@@ -63,7 +63,7 @@ pub(crate) fn wrench() -> Wrench {
 }
 
 /// How many message types `tandem_shared::msg` defines: [`visit_samples`] visits each once.
-pub(crate) const MESSAGE_TYPES: usize = 36;
+pub(crate) const MESSAGE_TYPES: usize = 37;
 
 /// Calls `visitor` with one sample of every message type, each on its own topic.
 pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
@@ -240,6 +240,23 @@ pub(crate) fn visit_samples(visitor: &mut impl Visitor) {
             correction_mps2: -1.5,
             points_in_crop: 524,
             points_self_filtered: 9,
+        },
+    );
+    visitor.visit(
+        "/tick_input",
+        TickInput {
+            header: header(""),
+            time_s: 12.345_678_901_234,
+            joint_position: ramp(-0.3),
+            joint_velocity: ramp(1.5),
+            joint_torque: ramp(-4.0),
+            imu_orientation: Quaternion { x: 0.01, y: -0.02, z: 0.7, w: 0.714 },
+            imu_angular_velocity: vector3(0.1, -0.2, 0.3),
+            imu_specific_force: vector3(0.2, -0.1, 9.79),
+            foot_force: [20.0, 21.0, 0.0, 19.5],
+            motor_temperature_c: ramp(31.0),
+            leader_command: vector3(0.4, -0.1, 0.25),
+            leader_age_s: f64::INFINITY,
         },
     );
     visitor.visit("/duration", Duration { sec: -2, nanosec: 750_000_000 });
