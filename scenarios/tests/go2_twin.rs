@@ -44,9 +44,23 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// As [`run_once_on_twin`], once more if the run failed: the twin serves its robot at 500 Hz of
+/// wall time, and on a shared 2-core machine a stall can make most ticks start late (6569 of
+/// 6682 once in `.ci/run` on 2026-12-25, the same build passing at once on an idle machine),
+/// which says nothing about the follower. The twin prints how many ticks were late; a run that
+/// fails twice fails the test.
+fn run_on_twin(case: &str, team: &str, domain: u16) -> (Summary, String) {
+    let (summary, logs) = run_once_on_twin(case, team, domain);
+    if summary.passed {
+        return (summary, logs);
+    }
+    eprintln!("{case} on the twin failed (see the twin's count of late ticks above): once more");
+    run_once_on_twin(case, team, domain)
+}
+
 /// Runs the shipped scenario `case` on the Go2 twin, as team `team` from DDS domain `domain`;
 /// its summary and the follower's and the leader's logs.
-fn run_on_twin(case: &str, team: &str, domain: u16) -> (Summary, String) {
+fn run_once_on_twin(case: &str, team: &str, domain: u16) -> (Summary, String) {
     let cases = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
     let scenario = Scenario::from_file(&cases.join(format!("{case}.toml"))).unwrap();
     let distributed = DistributedOptions {
