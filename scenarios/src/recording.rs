@@ -28,6 +28,18 @@ use tandem_shared::recorder::{Channel, McapRecorder};
 const FOLLOWER_STATE: [&str; 4] =
     ["target_height_m", "gait_period_s", "stability_margin_m", "obstacle_distance_m"];
 
+/// The values of `/NAME/follower_state`, in [`FOLLOWER_STATE`]'s order (an infinite obstacle
+/// distance, none seen, as the largest finite number): what the runner logs and a replay writes
+/// again.
+pub fn follower_state_values(telemetry: &Telemetry) -> Vec<f64> {
+    vec![
+        telemetry.target_height_m,
+        telemetry.gait_period_s,
+        telemetry.stability_margin_m,
+        telemetry.obstacle_distance_m.min(f64::MAX),
+    ]
+}
+
 /// One robot's channels.
 pub struct RobotChannels {
     joints: Channel<JointState>,
@@ -280,12 +292,7 @@ impl Recording {
             &Scalars {
                 header: stamp(t),
                 name: FOLLOWER_STATE.iter().map(|s| s.to_string()).collect(),
-                value: vec![
-                    telemetry.target_height_m,
-                    telemetry.gait_period_s,
-                    telemetry.stability_margin_m,
-                    telemetry.obstacle_distance_m.min(f64::MAX),
-                ],
+                value: follower_state_values(telemetry),
             },
         )?;
         Ok(())

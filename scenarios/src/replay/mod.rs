@@ -39,7 +39,7 @@ use std::path::{Path, PathBuf};
 use tandem_follower::config::{ConfigError, FollowerConfig};
 use tandem_follower::controller::{Follower, FollowerError};
 use tandem_follower::model::RobotModel;
-use tandem_follower::port::{Controller, Telemetry};
+use tandem_follower::port::Controller;
 use tandem_follower::process::robot_port::{self, FOLLOWER_METADATA};
 use tandem_shared::command::JointCommand;
 use tandem_shared::msg::Message;
@@ -364,27 +364,22 @@ fn decode<M: Message>(log: &Log, message: &LogMessage<'_>) -> Result<M, ReplayEr
             expected: M::TYPE,
         });
     }
-    M::from_cdr(message.data).map_err(|e| ReplayError::Decode {
+    M::from_cdr(message.data).map_err(|e| undecodable(log, message, e))
+}
+
+/// `message` does not decode, for `why`.
+fn undecodable(log: &Log, message: &LogMessage<'_>, why: impl std::fmt::Display) -> ReplayError {
+    ReplayError::Decode {
         path: log.path().to_owned(),
         topic: message.topic.to_owned(),
         log_time: message.log_time,
         offset: message.offset,
-        message: e.to_string(),
-    })
+        message: why.to_string(),
+    }
 }
 
 fn command_values(command: &JointCommand) -> Vec<f64> {
     [command.position, command.velocity, command.effort, command.kp, command.kd].concat()
-}
-
-/// The follower state's values, as the runner's log writes them.
-fn state_values(telemetry: &Telemetry) -> Vec<f64> {
-    vec![
-        telemetry.target_height_m,
-        telemetry.gait_period_s,
-        telemetry.stability_margin_m,
-        telemetry.obstacle_distance_m.min(f64::MAX),
-    ]
 }
 
 impl RobotReplay {
@@ -417,16 +412,8 @@ impl RobotReplay {
             }
             "lidar" => {
                 let cloud: PointCloud2 = decode(log, message)?;
-                let points: Vec<[f32; 3]> = cloud
-                    .xyz()
-                    .map_err(|e| ReplayError::Decode {
-                        path: log.path().to_owned(),
-                        topic: topic.to_owned(),
-                        log_time: t,
-                        offset: message.offset,
-                        message: e.to_string(),
-                    })?
-                    .collect();
+                let points: Vec<[f32; 3]> =
+                    cloud.xyz().map_err(|e| undecodable(log, message, e))?.collect();
                 self.follower.lidar(cloud.header.stamp.to_seconds(), &points);
                 self.summary.clouds += 1;
                 write(out, &mut self.out.lidar, topic, t, &cloud)?;
@@ -438,8 +425,7 @@ impl RobotReplay {
             }
             "estimated_wrench" => {
                 let mut logged: WrenchStamped = decode(log, message)?;
-                let telemetry =
-                    self.follower.telemetry().unwrap_or_else(|| self.follower.telemetry_now());
+                let telemetry = self.follower.telemetry_now();
                 let f = &telemetry.base_force;
                 let l = &logged.wrench.force;
                 self.summary.estimates.add(f.as_slice(), &[l.x, l.y, l.z]);
@@ -457,9 +443,8 @@ impl RobotReplay {
             }
             "follower_state" => {
                 let mut logged: Scalars = decode(log, message)?;
-                let telemetry =
-                    self.follower.telemetry().unwrap_or_else(|| self.follower.telemetry_now());
-                logged.value = state_values(&telemetry);
+                let telemetry = self.follower.telemetry_now();
+                logged.value = crate::recording::follower_state_values(&telemetry);
                 self.plot.target_height.push((seconds, telemetry.target_height_m));
                 self.plot.gait_period.push((seconds, telemetry.gait_period_s));
                 write(out, &mut self.out.state, topic, t, &logged)?;
